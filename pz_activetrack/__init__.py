@@ -1,0 +1,66 @@
+"""pz-activetrack: active visual tracking with two e-puck robots in SAPIEN, for PettingZoo.
+
+Entry points, following PettingZoo's own environments::
+
+    import pz_activetrack
+    par = pz_activetrack.parallel_env(action_type="continuous")   # ParallelEnv
+    aec = pz_activetrack.env()                                    # AEC (converted)
+    pz_activetrack.raw_env                                        # the ParallelEnv class
+
+    import pettingzoo
+    par = pettingzoo.make("parallel", "pz_activetrack/ActiveTracking-v0")
+    aec = pettingzoo.make("aec", "pz_activetrack/ActiveTracking-v0")
+
+Importing this package never touches the GPU/Vulkan; the SAPIEN scene is built at the
+first ``reset()``, which raises :class:`NoRenderingDeviceError` (naming the setup
+command) when no Vulkan device exists.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .config import CameraConfig, EnvConfig, EpuckSpec, ObstacleSpec, WorldConfig
+from .env import ActiveTrackingEnv
+from .exceptions import (
+    ActiveTrackError,
+    EpisodeStateError,
+    InvalidActionError,
+    NoRenderingDeviceError,
+)
+from .world import TARGET, TRACKER
+
+__version__ = "0.1.0"
+ENV_ID = "pz_activetrack/ActiveTracking-v0"
+
+raw_env = ActiveTrackingEnv
+
+
+def parallel_env(**kwargs: Any) -> ActiveTrackingEnv:
+    """The environment as a PettingZoo ``ParallelEnv``; kwargs are ``EnvConfig`` fields."""
+    return ActiveTrackingEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """The environment as a PettingZoo ``AECEnv`` (``parallel_to_aec`` of :func:`parallel_env`)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(ActiveTrackingEnv(**kwargs))
+
+
+def _register() -> None:
+    import pettingzoo
+
+    for kind, entry in (("parallel", parallel_env), ("aec", env)):
+        registry = pettingzoo.parallel_registry if kind == "parallel" else pettingzoo.aec_registry
+        if ENV_ID not in registry:
+            pettingzoo.register(kind, ENV_ID, entry_point=entry)
+
+
+_register()
+
+__all__ = [
+    "ActiveTrackError", "ActiveTrackingEnv", "CameraConfig", "ENV_ID", "EnvConfig",
+    "EpisodeStateError", "EpuckSpec", "InvalidActionError", "NoRenderingDeviceError",
+    "ObstacleSpec", "TARGET", "TRACKER", "WorldConfig", "env", "parallel_env", "raw_env",
+]

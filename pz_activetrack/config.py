@@ -1,0 +1,304 @@
+"""Typed configuration for the world and the environment.
+
+Every default that comes from the paper ("Temporal Difference Rewards for End-to-end
+Vision-based Active Robot Tracking using Deep Reinforcement Learning", see
+``shared/paper``) is marked ``[paper]``; defaults taken from the e-puck's Webots model
+(``E-puck.proto`` and the Webots e-puck guide) are marked ``[e-puck]``; everything else
+is our choice and says why.
+
+Three nested dataclasses describe the physical world (:class:`EpuckSpec`,
+:class:`CameraConfig`, :class:`WorldConfig`) and one the task (:class:`EnvConfig`).
+All are frozen; build a variant with :func:`dataclasses.replace` or with
+:meth:`EnvConfig.from_kwargs`, which accepts nested dicts::
+
+    EnvConfig.from_kwargs(action_type="continuous", camera={"shader": "default"})
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, Mapping
+
+ActionType = Literal["discrete", "continuous"]
+RewardType = Literal["negative", "hint", "td"]
+Shader = Literal["minimal", "default"]
+ObstacleShape = Literal["box", "cylinder"]
+
+ACTION_TYPES: tuple[str, ...] = ("discrete", "continuous")
+REWARD_TYPES: tuple[str, ...] = ("negative", "hint", "td")
+SHADERS: tuple[str, ...] = ("minimal", "default")
+RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ValueError(message)
+
+
+def _positive(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(
+            isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+            f"{type(obj).__name__}.{name} must be a positive finite number, got {value!r}",
+        )
+
+
+def _non_negative(obj: Any, *names: str) -> None:
+    for name in names:
+        value = getattr(obj, name)
+        _require(
+            isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+            f"{type(obj).__name__}.{name} must be a finite number >= 0, got {value!r}",
+        )
+
+
+def _choice(obj: Any, name: str, allowed: tuple[str, ...]) -> None:
+    value = getattr(obj, name)
+    _require(value in allowed, f"{type(obj).__name__}.{name} must be one of {allowed}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class EpuckSpec:
+    """Dimensions and limits of a GCtronic e-puck, in SI units.
+
+    The collision body is the PROTO's bounding cylinder; the wheels and the camera
+    housing are visual only (see :mod:`pz_activetrack.epuck` for the drive model).
+    """
+
+    body_radius_m: float = 0.037  # [e-puck] PROTO bounding cylinder (diameter 71-74 mm)
+    body_height_m: float = 0.045  # [e-puck] PROTO bounding cylinder height
+    wheel_radius_m: float = 0.0205  # [e-puck] guide (the PROTO uses 0.02)
+    wheel_width_m: float = 0.003  # visual only
+    axle_length_m: float = 0.052  # [e-puck] distance between the wheels
+    mass_kg: float = 0.16  # [e-puck] guide: ~150-160 g
+    max_wheel_speed_rad_s: float = 6.28  # [e-puck] motor limit, ~0.129 m/s at the rim
+    # The collision cylinder floats this far above the floor: the drive sets body
+    # velocities directly, so floor friction must not act on it (see epuck.py).
+    ground_clearance_m: float = 0.001
+    camera_position_m: tuple[float, float, float] = (0.03, 0.0, 0.028)  # [e-puck] PROTO
+    # Eight IR proximity sensors, angles counter-clockwise from the heading (x forward,
+    # y left), in the order ps0..ps7 of the real robot (10, 45, 90, 150 deg to the right,
+    # then the mirror images on the left) [e-puck].
+    ir_sensor_angles_rad: tuple[float, ...] = tuple(
+        math.radians(a) for a in (-10.0, -45.0, -90.0, -150.0, 150.0, 90.0, 45.0, 10.0)
+    )
+    ir_range_m: float = 0.07  # [e-puck] Webots lookup table ends at 7 cm from the body
+    ir_height_m: float = 0.034  # [e-puck] sensor ring height above the floor
+
+    def __post_init__(self) -> None:
+        _positive(
+            self, "body_radius_m", "body_height_m", "wheel_radius_m", "wheel_width_m",
+            "axle_length_m", "mass_kg", "max_wheel_speed_rad_s", "ir_range_m", "ir_height_m",
+        )
+        _non_negative(self, "ground_clearance_m")
+        _require(len(self.camera_position_m) == 3, "EpuckSpec.camera_position_m must have 3 entries")
+
+    @property
+    def max_linear_speed_m_s(self) -> float:
+        """Top forward speed, both wheels at the limit (m/s)."""
+        return self.max_wheel_speed_rad_s * self.wheel_radius_m
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The tracker's forward-facing RGB camera (mounted at ``EpuckSpec.camera_position_m``)."""
+
+    width_px: int = 64  # [paper] 64 x 64 RGB
+    height_px: int = 64  # [paper]
+    fov_x_rad: float = 0.84  # [e-puck] PROTO horizontal field of view
+    near_m: float = 0.005
+    far_m: float = 20.0
+    # "minimal" renders ~1.8x faster than "default" on lavapipe and keeps the floor
+    # texture, the robots' colours and simple diffuse shading: enough to learn from. The
+    # background above the horizon is black with it, grey with "default".
+    shader: Shader = "minimal"
+
+    def __post_init__(self) -> None:
+        for name in ("width_px", "height_px"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and not isinstance(value, bool) and 8 <= value <= 1024,
+                f"CameraConfig.{name} must be an int in [8, 1024], got {value!r}",
+            )
+        _positive(self, "fov_x_rad", "near_m", "far_m")
+        _require(self.fov_x_rad < math.pi, "CameraConfig.fov_x_rad must be below pi")
+        _require(self.near_m < self.far_m, "CameraConfig.near_m must be smaller than far_m")
+        _choice(self, "shader", SHADERS)
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One static obstacle: a box (``size_m`` = full x, y, z extents) or an upright
+    cylinder (``size_m`` = (diameter, diameter, height)), at planar pose ``(x, y, yaw)``."""
+
+    shape: ObstacleShape
+    position_m: tuple[float, float]
+    size_m: tuple[float, float, float]
+    yaw_rad: float = 0.0
+
+    def __post_init__(self) -> None:
+        _choice(self, "shape", ("box", "cylinder"))
+        _require(len(self.position_m) == 2, "ObstacleSpec.position_m must be (x, y)")
+        _require(
+            len(self.size_m) == 3 and all(s > 0 for s in self.size_m),
+            f"ObstacleSpec.size_m must be three positive extents, got {self.size_m!r}",
+        )
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """The arena, the control period and the starting state."""
+
+    # A walled square. 1000 control steps at the e-puck's top speed cover
+    # 1000 * 0.032 s * 0.129 m/s = 4.1 m, less than the 5 m from the centre to a wall,
+    # so a target started at the centre never reaches the wall in an episode.
+    arena_size_m: float = 10.0
+    wall_height_m: float = 0.08
+    wall_thickness_m: float = 0.05
+    floor_tile_m: float = 0.1  # checkerboard tile: motion is visible in the camera
+    # The paper (Webots) gives no control period. 32 ms is the basic time step of
+    # Webots' e-puck worlds and of the real robot's usual controller loop; physics runs
+    # in 4 sub-steps of 8 ms so that collisions are resolved finely.
+    control_period_s: float = 0.032
+    physics_substeps: int = 4
+    # Start state: target ahead of the tracker at about the safe distance, in view.
+    start_distance_m: float = 0.2  # [paper] the safe distance s
+    start_distance_jitter_m: float = 0.02  # uniform +- around start_distance_m
+    start_bearing_jitter_rad: float = 0.15  # target direction off the optical axis (fov/2 = 0.42)
+    start_heading_jitter_rad: float = math.pi  # target heading: uniform +- (any direction)
+    start_position_jitter_m: float = 0.1  # tracker position around the arena centre
+    obstacles: tuple[ObstacleSpec, ...] = ()
+
+    def __post_init__(self) -> None:
+        _positive(
+            self, "arena_size_m", "wall_height_m", "wall_thickness_m", "floor_tile_m",
+            "control_period_s", "start_distance_m",
+        )
+        _non_negative(
+            self, "start_distance_jitter_m", "start_bearing_jitter_rad",
+            "start_heading_jitter_rad", "start_position_jitter_m",
+        )
+        _require(
+            isinstance(self.physics_substeps, int) and self.physics_substeps >= 1,
+            f"WorldConfig.physics_substeps must be an int >= 1, got {self.physics_substeps!r}",
+        )
+        _require(
+            self.start_distance_m + self.start_position_jitter_m + 0.2 < self.arena_size_m / 2,
+            "WorldConfig.arena_size_m is too small for the start distance",
+        )
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+
+    @property
+    def physics_timestep_s(self) -> float:
+        return self.control_period_s / self.physics_substeps
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Everything that defines an episode of the tracking task."""
+
+    action_type: ActionType = "discrete"  # [paper] both are studied
+    # Discrete: each wheel takes one of 2k+1 equally spaced speeds in [-max, +max], so
+    # (2k+1)^2 actions [paper]. The paper does not give k; k = 2 (speeds -max, -max/2, 0,
+    # +max/2, +max; 25 actions) is our default.
+    discrete_k: int = 2
+    reward: RewardType = "td"  # [paper] the proposed temporal-difference reward
+    safe_distance_m: float = 0.2  # [paper] s
+    hint_margin_distance_m: float = 0.05  # [paper] margin 0.05
+    hint_margin_angle_rad: float = 0.05  # [paper] the same 0.05, read as radians (2.9 deg)
+    hint_goal_reward: float = 1.0  # [paper] c_g
+    hint_move_reward: float = 0.5  # [paper] c_m
+    hint_penalty: float = -1.2  # [paper] c_p
+    max_cycles: int = 1000  # [paper] 1000 steps per episode
+    # The target's reward is target_reward_scale * tracker reward: -1 is zero-sum.
+    target_reward_scale: float = -1.0
+    # Lost-target rule: the episode ends when fewer than lost_min_pixels pixels of the
+    # target are visible in the tracker's camera for lost_patience_steps consecutive
+    # steps. At 64 x 64 the target covers ~700 px at 0.2 m and drops under 8 px beyond
+    # ~1.3 m or when (almost) fully outside the view or occluded.
+    lost_min_pixels: int = 8
+    lost_patience_steps: int = 1
+    # Out-of-range continuous actions are rejected by default (they signal a scaling bug,
+    # e.g. rad/s instead of [-1, 1]); set True to clip them into the box instead.
+    clip_actions: bool = False
+    render_mode: str | None = None
+    render_size_px: int = 480  # overview frame for render_mode="rgb_array"
+    epuck: EpuckSpec = field(default_factory=EpuckSpec)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+
+    def __post_init__(self) -> None:
+        _choice(self, "action_type", ACTION_TYPES)
+        _choice(self, "reward", REWARD_TYPES)
+        for name in ("discrete_k", "max_cycles", "lost_min_pixels", "lost_patience_steps",
+                     "render_size_px"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and not isinstance(value, bool) and value >= 1,
+                f"EnvConfig.{name} must be an int >= 1, got {value!r}",
+            )
+        _positive(self, "safe_distance_m", "hint_margin_distance_m", "hint_margin_angle_rad")
+        for name in ("hint_goal_reward", "hint_move_reward", "hint_penalty", "target_reward_scale"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, (int, float)) and math.isfinite(value),
+                f"EnvConfig.{name} must be a finite number, got {value!r}",
+            )
+        _require(
+            self.render_mode is None or self.render_mode in RENDER_MODES,
+            f"EnvConfig.render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}",
+        )
+        for name, cls in (("epuck", EpuckSpec), ("camera", CameraConfig), ("world", WorldConfig)):
+            _require(
+                isinstance(getattr(self, name), cls),
+                f"EnvConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}",
+            )
+
+    @property
+    def wheel_speed_levels(self) -> int:
+        """Number of speeds per wheel in the discrete action space (2k+1)."""
+        return 2 * self.discrete_k + 1
+
+    @classmethod
+    def from_kwargs(cls, config: EnvConfig | None = None, **kwargs: Any) -> EnvConfig:
+        """Build a config from keyword overrides on ``config`` (or the defaults).
+
+        Nested parts accept a dataclass or a dict of overrides, e.g.
+        ``world={"arena_size_m": 4.0}``. Unknown names raise ``TypeError`` listing the
+        valid ones.
+        """
+        base = config if config is not None else cls()
+        if not isinstance(base, cls):
+            raise TypeError(f"config must be an EnvConfig, got {type(base).__name__}")
+        nested = {"epuck": EpuckSpec, "camera": CameraConfig, "world": WorldConfig}
+        _check_names(cls, kwargs)
+        updates: dict[str, Any] = {}
+        for name, value in kwargs.items():
+            if name in nested and isinstance(value, Mapping):
+                sub = getattr(base, name)
+                value = dict(value)
+                if name == "world" and "obstacles" in value:
+                    value["obstacles"] = tuple(
+                        o if isinstance(o, ObstacleSpec) else ObstacleSpec(**o)
+                        for o in value["obstacles"]
+                    )
+                _check_names(nested[name], value)
+                value = dataclasses.replace(sub, **value)
+            updates[name] = value
+        return dataclasses.replace(base, **updates)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable dict; ``EnvConfig.from_kwargs(**d)`` rebuilds it."""
+        return dataclasses.asdict(self)
+
+
+def _check_names(cls: type, kwargs: Mapping[str, Any]) -> None:
+    valid = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(kwargs) - valid)
+    if unknown:
+        raise TypeError(
+            f"unknown {cls.__name__} option(s) {unknown}; valid options: {sorted(valid)}"
+        )

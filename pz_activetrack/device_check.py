@@ -1,0 +1,56 @@
+"""Check that SAPIEN can render here: ``python -m pz_activetrack.device_check``.
+
+Exit status 0 when a Vulkan device renders a 64x64 camera frame, 1 otherwise (with the
+reason and what to install). ``--quiet`` prints nothing; ``--describe`` prints the
+device in one line. The check runs in this process, so call it as a subprocess if a
+crash of the Vulkan driver must not take the caller down (the setup script does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def check() -> str:
+    """Render one frame; return a one-line device description or raise."""
+    import numpy as np
+    import sapien
+
+    from .rendering import device_summary, get_renderer
+
+    get_renderer()
+    scene = sapien.Scene()
+    scene.set_ambient_light([0.5, 0.5, 0.5])
+    builder = scene.create_actor_builder()
+    builder.add_box_visual(half_size=[0.1, 0.1, 0.1], material=[1.0, 0.0, 0.0, 1.0])
+    builder.build_static(name="probe")
+    camera = scene.add_camera("probe", 64, 64, 1.0, 0.01, 10.0)
+    camera.entity.set_pose(sapien.Pose([-1.0, 0.0, 0.0]))
+    scene.update_render()
+    camera.take_picture()
+    rgb = camera.get_picture("Color")
+    if rgb.shape[:2] != (64, 64) or not np.isfinite(rgb).all() or rgb[..., 0].max() <= 0:
+        raise RuntimeError("the Vulkan device rendered an empty or invalid frame")
+    first = device_summary().splitlines()[0] if device_summary() else "unknown device"
+    return f"SAPIEN {sapien.__version__} renders on {first.removeprefix('GPU: ')}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quiet", action="store_true", help="print nothing, only set the exit code")
+    parser.add_argument("--describe", action="store_true", help="print the device in one line")
+    args = parser.parse_args(argv)
+    try:
+        description = check()
+    except Exception as exc:  # report every failure the same way
+        if not args.quiet:
+            print(f"pz_activetrack.device_check: FAILED: {exc}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(description if args.describe else f"OK: {description}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

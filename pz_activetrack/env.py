@@ -1,0 +1,368 @@
+"""The PettingZoo environment: two e-pucks, a tracker and a target.
+
+## Description
+
+Active visual tracking after "Temporal Difference Rewards for End-to-end Vision-based
+Active Robot Tracking using Deep Reinforcement Learning" (see ``shared/paper``), in
+SAPIEN instead of Webots. Two GCtronic e-puck robots share a walled 10 m x 10 m arena
+with a checkerboard floor. The **tracker** (``tracker_0``, pale green) sees only its
+own forward-facing 64 x 64 RGB camera and drives its two wheels to keep the **target**
+(``target_0``, red) in view at the safe distance ``s = 0.2 m``. The target is an agent
+as well: scripted (``scripted_targets``), learned or adversarial. Both robots are
+simulated by PhysX with the two wheel angular velocities as their only control (see
+:mod:`pz_activetrack.epuck`). One step is one control period of 32 ms (4 physics
+sub-steps of 8 ms).
+
+## Action spaces
+
+* ``tracker_0``, ``action_type="discrete"`` (default): ``Discrete((2k+1)**2)`` with
+  ``k = discrete_k`` (default 2, so 25 actions). Action ``a`` sets the left wheel to
+  level ``a // (2k+1)`` and the right wheel to level ``a % (2k+1)``; level ``i`` is the
+  speed ``(i / k - 1) * max_wheel_speed``, i.e. 2k+1 equally spaced speeds in
+  [-6.28, +6.28] rad/s. Non-integers, booleans and out-of-range indices are rejected.
+* ``tracker_0``, ``action_type="continuous"``: ``Box(-1, 1, (2,), float32)``: (left,
+  right) wheel speeds as a fraction of 6.28 rad/s.
+* ``target_0``: ``Box(-1, 1, (2,), float32)``, as the continuous tracker.
+
+Box actions must have shape (2,) and be finite. Values outside [-1, 1] are **rejected**
+(``InvalidActionError``) unless ``clip_actions=True``, which clips them instead.
+
+## Observation spaces
+
+* ``tracker_0``: the camera image, ``Box(0, 255, (64, 64, 3), uint8)`` (height, width,
+  RGB), camera at (0.03, 0, 0.028) m on the body, 0.84 rad horizontal field of view.
+* ``target_0``: ``Box(low, high, (15,), float32)``, what a target could sense:
+
+  | index | observation | unit / range |
+  |-------|-------------|--------------|
+  | 0-1 | the target's own wheel speeds (left, right), last command | fraction of max, [-1, 1] |
+  | 2-3 | the tracker's centre in the target's frame (x forward, y left) | m, [-15, 15] |
+  | 4-5 | cos, sin of the tracker's heading relative to the target's | [-1, 1] |
+  | 6 | step index / max_cycles | [0, 1] |
+  | 7-14 | IR proximity ps0..ps7 (10, 45, 90, 150 deg right, then 150, 90, 45, 10 deg left): 1 - distance/0.07 m to the nearest surface, 0 if none | [0, 1] |
+
+## Rewards
+
+From the distance error ``e_d = |d - s|`` (m) and the angular error ``e_a`` (rad,
+optical axis vs direction to the target; :mod:`pz_activetrack.tracking_error`), each
+turned into a reward term by ``reward`` (:mod:`pz_activetrack.rewards`) and summed:
+``r = r_d + r_a``.
+
+* ``"negative"``: ``r_x = -e_x(t)``;
+* ``"hint"``: ``1`` if ``e_x < 0.05`` (m, rad), else ``0.5`` if ``e_x`` decreased, else ``-1.2``;
+* ``"td"`` (default, the paper's proposal): ``r_x = e_x(t-1) - e_x(t)``.
+
+The tracker receives ``r``; the target receives ``target_reward_scale * r`` (default
+-1: zero-sum). ``infos[agent]`` holds, for both agents, ``reward_distance`` and
+``reward_angle`` (the tracker's ``r_d``, ``r_a``, which sum to its reward),
+``distance_m``, ``bearing_rad`` (signed, + = target to the left), ``distance_error``
+(m), ``angle_error`` (rad), ``target_pixels`` (visible target pixels in the tracker's
+camera), ``lost_steps`` and ``step``. The paper's per-episode min-max normalisation of
+the negative and TD rewards belongs to the learner, not to the environment.
+
+## Starting state
+
+The tracker stands within 0.1 m of the arena centre with a uniformly random heading; the
+target stands ahead of it, 0.2 +- 0.02 m from the tracker's centre, within +-0.15 rad of
+the optical axis (the half field of view is 0.42 rad), with a uniformly random heading.
+All drawn from the generator seeded by ``reset(seed=...)``.
+
+## Episode end
+
+* Termination (both agents): the tracker has lost the target, judged from its own
+  camera: fewer than ``lost_min_pixels`` (8) target pixels are visible in SAPIEN's
+  segmentation for ``lost_patience_steps`` (1) consecutive steps, whether the target
+  left the field of view, got too far (~1.3 m at 64 x 64) or is hidden behind an
+  obstacle.
+* Truncation (both agents): ``max_cycles`` (1000) steps.
+
+After either, ``agents`` is empty and ``step`` raises until ``reset`` is called.
+
+## Arguments
+
+``parallel_env(**kwargs)`` / ``env(**kwargs)`` take the fields of
+:class:`pz_activetrack.config.EnvConfig` (each documented there, paper defaults
+marked), plus ``config=EnvConfig(...)`` as a base. Nested parts take a dataclass or a
+dict of overrides::
+
+    pz_activetrack.parallel_env(action_type="continuous", reward="hint",
+                                camera={"shader": "default"}, render_mode="rgb_array")
+
+``render_mode="rgb_array"`` returns a top-down frame following the robots with the
+tracker's view inset; ``"human"`` opens SAPIEN's viewer (needs a display).
+
+## Version history
+
+* v0: initial release (SAPIEN 3.0, PettingZoo 1.27).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from .config import EnvConfig
+from .exceptions import EpisodeStateError, InvalidActionError
+from .rendering import display_available
+from .rewards import tracking_reward
+from .tracking_error import angle_error_rad, distance_error_m
+from .world import TARGET, TRACKER, TrackingWorld
+
+TARGET_OBS_BASE = 7  # entries before the IR readings (see the table above)
+_BOX_TOLERANCE = 1e-6  # float32 rounding of a value at +-1 is not "out of range"
+
+
+class ActiveTrackingEnv(ParallelEnv):
+    """Two-e-puck active tracking as a PettingZoo ``ParallelEnv`` (see module docstring)."""
+
+    metadata = {
+        "name": "active_tracking_v0",
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 31.25,  # 1 / 32 ms control period
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        self.config = EnvConfig.from_kwargs(config, **kwargs)
+        self.render_mode = self.config.render_mode
+        if self.render_mode == "human" and not display_available():
+            raise RuntimeError(
+                "render_mode='human' needs a display (DISPLAY or WAYLAND_DISPLAY is not "
+                "set); use render_mode='rgb_array' and write the frames to a video instead"
+            )
+        self.possible_agents = [TRACKER, TARGET]
+        self.agents: list[str] = []
+        self._observation_spaces = {
+            TRACKER: spaces.Box(
+                0, 255, (self.config.camera.height_px, self.config.camera.width_px, 3), np.uint8
+            ),
+            TARGET: _target_observation_space(self.config),
+        }
+        tracker_action = (
+            spaces.Discrete(self.config.wheel_speed_levels**2)
+            if self.config.action_type == "discrete"
+            else spaces.Box(-1.0, 1.0, (2,), np.float32)
+        )
+        self._action_spaces = {TRACKER: tracker_action, TARGET: spaces.Box(-1.0, 1.0, (2,), np.float32)}
+        self._world = TrackingWorld(self.config)
+        self._rng: np.random.Generator | None = None
+        self._viewer = None
+        self._step = 0
+        self._lost_steps = 0
+        self._errors = (0.0, 0.0)
+        self._phase = "new"  # "new" (reset needed), "running", "ended"
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._observation_spaces[self._known(agent)]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._action_spaces[self._known(agent)]
+
+    def _known(self, agent: str) -> str:
+        if agent not in self.possible_agents:
+            raise KeyError(f"unknown agent {agent!r}; this environment has {self.possible_agents}")
+        return agent
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        self._world.reset(self._rng)
+        self.agents = list(self.possible_agents)
+        self._step = 0
+        self._lost_steps = 0
+        self._phase = "running"
+        image, pixels = self._world.tracker_view()
+        geometry = self._world.evaluate()
+        self._errors = self._tracking_errors(geometry)
+        observations = {TRACKER: image, TARGET: self._target_observation(geometry)}
+        info = self._info(geometry, pixels, 0.0, 0.0)
+        return observations, {agent: dict(info) for agent in self.agents}
+
+    def step(self, actions: dict[str, Any]):
+        if self._phase == "new":
+            raise EpisodeStateError("step() called before reset(); call env.reset(seed=...) first")
+        if self._phase == "ended":
+            raise EpisodeStateError(
+                "step() called after the episode ended (the target was lost or max_cycles "
+                "was reached); call env.reset() to start a new episode"
+            )
+        wheel_speeds = self._wheel_speeds(actions)
+        self._world.step(wheel_speeds)
+        self._step += 1
+
+        image, pixels = self._world.tracker_view()
+        geometry = self._world.evaluate()
+        errors = self._tracking_errors(geometry)
+        terms = tracking_reward(self.config, errors[0], errors[1], *self._errors)
+        self._errors = errors
+
+        self._lost_steps = self._lost_steps + 1 if pixels < self.config.lost_min_pixels else 0
+        lost = self._lost_steps >= self.config.lost_patience_steps
+        out_of_time = self._step >= self.config.max_cycles
+        tracker_reward = float(terms.total)
+        rewards = {TRACKER: tracker_reward, TARGET: float(self.config.target_reward_scale * tracker_reward)}
+        observations = {TRACKER: image, TARGET: self._target_observation(geometry)}
+        info = self._info(geometry, pixels, terms.distance, terms.angle)
+        agents = self.agents
+        terminations = {a: lost for a in agents}
+        truncations = {a: out_of_time and not lost for a in agents}
+        infos = {a: dict(info) for a in agents}
+        if lost or out_of_time:
+            self._phase = "ended"
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    # ------------------------------------------------------------------ helpers
+    def _tracking_errors(self, geometry) -> tuple[float, float]:
+        return (
+            distance_error_m(geometry.distance_m, self.config.safe_distance_m),
+            angle_error_rad(geometry.bearing_rad),
+        )
+
+    def _info(self, geometry, pixels: int, reward_distance: float, reward_angle: float) -> dict:
+        return {
+            "reward_distance": float(reward_distance),
+            "reward_angle": float(reward_angle),
+            "distance_m": geometry.distance_m,
+            "bearing_rad": geometry.bearing_rad,
+            "distance_error": self._errors[0],
+            "angle_error": self._errors[1],
+            "target_pixels": pixels,
+            "lost_steps": self._lost_steps,
+            "step": self._step,
+        }
+
+    def _target_observation(self, geometry) -> np.ndarray:
+        obs = np.empty(self._observation_spaces[TARGET].shape, np.float32)
+        limit = self.config.epuck.max_wheel_speed_rad_s
+        left, right = self._world.robots[TARGET].wheel_speeds_rad_s
+        obs[0:2] = (left / limit, right / limit)
+        high = self._observation_spaces[TARGET].high[2]
+        obs[2:4] = np.clip(geometry.tracker_in_target, -high, high)
+        obs[4:6] = (np.cos(geometry.relative_heading_rad), np.sin(geometry.relative_heading_rad))
+        obs[6] = self._step / self.config.max_cycles
+        obs[TARGET_OBS_BASE:] = self._world.ir_readings(TARGET)
+        return obs
+
+    def _wheel_speeds(self, actions: Any) -> dict[str, tuple[float, float]]:
+        """Validate an action dict and turn it into wheel speeds in rad/s."""
+        if not isinstance(actions, dict):
+            raise InvalidActionError(
+                f"actions must be a dict {{agent: action}} for agents {self.agents}, "
+                f"got {type(actions).__name__}"
+            )
+        unknown = sorted(set(actions) - set(self.agents), key=str)
+        missing = [a for a in self.agents if a not in actions]
+        if unknown:
+            raise InvalidActionError(
+                f"actions for unknown or inactive agent(s) {unknown}; active agents are {self.agents}"
+            )
+        if missing:
+            raise InvalidActionError(
+                f"missing action(s) for agent(s) {missing}; every active agent {self.agents} "
+                "must act each step (drive a scripted agent with pz_activetrack.wrappers)"
+            )
+        limit = self.config.epuck.max_wheel_speed_rad_s
+        speeds = {}
+        for agent in self.agents:
+            space = self._action_spaces[agent]
+            if isinstance(space, spaces.Discrete):
+                left, right = self._discrete_levels(agent, actions[agent])
+            else:
+                left, right = self._box_fractions(agent, actions[agent])
+            speeds[agent] = (left * limit, right * limit)
+        return speeds
+
+    def _discrete_levels(self, agent: str, action: Any) -> tuple[float, float]:
+        value = np.asarray(action)
+        n = self._action_spaces[agent].n
+        if value.size != 1 or value.dtype.kind not in "iu":
+            raise InvalidActionError(
+                f"action for {agent} must be one integer in [0, {n}) (Discrete({n})), got {action!r}"
+            )
+        index = int(value.reshape(()))
+        if not 0 <= index < n:
+            raise InvalidActionError(f"action for {agent} is {index}, outside Discrete({n}) = [0, {n - 1}]")
+        levels, k = self.config.wheel_speed_levels, self.config.discrete_k
+        return index // levels / k - 1.0, index % levels / k - 1.0
+
+    def _box_fractions(self, agent: str, action: Any) -> tuple[float, float]:
+        try:
+            value = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidActionError(f"action for {agent} must be 2 numbers, got {action!r}") from exc
+        if value.shape != (2,):
+            raise InvalidActionError(
+                f"action for {agent} must have shape (2,) (left, right wheel), got shape {value.shape}"
+            )
+        if not np.isfinite(value).all():
+            raise InvalidActionError(f"action for {agent} contains NaN or inf: {value.tolist()}")
+        if np.abs(value).max() > 1.0 + _BOX_TOLERANCE and not self.config.clip_actions:
+            raise InvalidActionError(
+                f"action for {agent} = {value.tolist()} is outside Box(-1, 1): actions are wheel "
+                "speeds as a fraction of the 6.28 rad/s limit; clip them with np.clip(a, -1, 1) "
+                "or create the env with clip_actions=True"
+            )
+        value = np.clip(value, -1.0, 1.0)
+        return float(value[0]), float(value[1])
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn(
+                "render() called without a render_mode; create the env with "
+                "render_mode='rgb_array' or 'human'"
+            )
+            return None
+        if not self._world.built:
+            raise EpisodeStateError("render() called before reset(); call env.reset() first")
+        if self.render_mode == "rgb_array":
+            return self._world.render_overview(self.config.render_size_px)
+        if self._viewer is None:
+            from sapien.utils import Viewer
+
+            from .rendering import get_renderer
+
+            self._viewer = Viewer(get_renderer())
+            self._viewer.set_scene(self._world.scene)
+            self._viewer.set_camera_xyz(-0.6, 0.0, 0.6)
+            self._viewer.set_camera_rpy(0.0, -0.7, 0.0)
+        self._world.scene.update_render()
+        self._viewer.render()
+        return None
+
+    def close(self) -> None:
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+        self._world.close()
+        self.agents = []
+        self._phase = "new"
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict:
+        """Pickle the configuration and RNG only; the SAPIEN scene is rebuilt lazily at
+        the next ``reset`` (SuperSuit's vector envs cloudpickle environments)."""
+        state = self.__dict__.copy()
+        state["_world"] = TrackingWorld(self.config)
+        state["_viewer"] = None
+        state["agents"] = []
+        state["_phase"] = "new"
+        return state
+
+
+def _target_observation_space(config: EnvConfig) -> spaces.Box:
+    reach = 1.5 * config.world.arena_size_m
+    n_ir = len(config.epuck.ir_sensor_angles_rad)
+    low = np.array([-1, -1, -reach, -reach, -1, -1, 0] + [0] * n_ir, np.float32)
+    high = np.array([1, 1, reach, reach, 1, 1, 1] + [1] * n_ir, np.float32)
+    return spaces.Box(low, high, dtype=np.float32)

@@ -1,0 +1,32 @@
+"""Exceptions raised by pz-activetrack, each with a message that says what to do."""
+
+from __future__ import annotations
+
+SETUP_COMMAND = "bash scripts/setup.sh"
+
+
+class ActiveTrackError(Exception):
+    """Base class of the package's own errors."""
+
+
+class NoRenderingDeviceError(ActiveTrackError, RuntimeError):
+    """SAPIEN found no Vulkan device to render the cameras with."""
+
+    def __init__(self, detail: str = "") -> None:
+        message = (
+            "SAPIEN found no Vulkan rendering device"
+            + (f" ({detail})" if detail else "")
+            + f". Run `{SETUP_COMMAND}` (or `make setup`): on Debian 12 it installs Mesa's "
+            "lavapipe from bookworm-backports; elsewhere install a Vulkan driver (NVIDIA's "
+            "driver on GPUs, Mesa >= 24.3 `mesa-vulkan-drivers` on CPU-only machines) and "
+            "the Vulkan loader `libvulkan1`. Check with `python -m pz_activetrack.device_check`."
+        )
+        super().__init__(message)
+
+
+class InvalidActionError(ActiveTrackError, ValueError):
+    """An action dict or an action value does not fit the action spaces."""
+
+
+class EpisodeStateError(ActiveTrackError, RuntimeError):
+    """``step`` was called before ``reset`` or after the episode ended."""

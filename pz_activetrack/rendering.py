@@ -1,0 +1,64 @@
+"""The process-wide SAPIEN renderer.
+
+SAPIEN compiles its shaders when the first renderer is made (3.5-7 s on lavapipe), and
+again whenever the last scene using a renderer has died. One renderer is therefore kept
+alive for the whole process and shared by every scene (:func:`get_renderer`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import warnings
+
+from .exceptions import NoRenderingDeviceError
+
+_renderer = None
+
+
+def get_renderer():
+    """Return the shared :class:`sapien.render.SapienRenderer`, creating it once.
+
+    Raises :class:`NoRenderingDeviceError` (naming the setup command) when SAPIEN
+    cannot find a Vulkan device, instead of SAPIEN's bare ``RuntimeError``.
+    """
+    global _renderer
+    if _renderer is None:
+        import sapien
+
+        with warnings.catch_warnings():
+            # "Failed to find system libvulkan. Fallback to SAPIEN builtin libvulkan."
+            warnings.simplefilter("ignore", UserWarning)
+            try:
+                _renderer = sapien.render.SapienRenderer()
+            except RuntimeError as exc:
+                raise NoRenderingDeviceError(str(exc)) from exc
+    return _renderer
+
+
+def set_camera_shader(shader: str) -> None:
+    """Select the shader for cameras created from now on ("minimal" or "default")."""
+    import sapien
+
+    sapien.render.set_camera_shader_dir(shader)
+
+
+def device_summary() -> str:
+    """SAPIEN's one-line-per-device summary of the Vulkan devices it sees."""
+    import sapien
+
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        summary = sapien.render.get_device_summary()
+    return (summary or buffer.getvalue()).strip()
+
+
+def on_cpu_renderer() -> bool:
+    """True when the Vulkan device is a software rasteriser (Mesa lavapipe/llvmpipe)."""
+    return "llvmpipe" in device_summary().lower() or "lavapipe" in device_summary().lower()
+
+
+def display_available() -> bool:
+    """True when a window can be opened (an X11 or Wayland display is set)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

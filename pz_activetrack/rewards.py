@@ -1,0 +1,84 @@
+"""The paper's three reward functions (Sec. II-B, Eqs. 3-6), in one place.
+
+Each reward is applied to both errors and the two terms are summed (Eq. 3),
+``r(t) = r_d(t) + r_a(t)``, where for an error ``e`` (the distance error in metres or
+the angular error in radians):
+
+* ``"negative"`` (Eq. 4): ``r = -e(t)``;
+* ``"hint"`` (Eq. 5): ``r = c_g`` if ``e(t) < margin``; else ``c_m`` if
+  ``e(t) < e(t-1)``; else ``c_p``, with ``c_g = 1``, ``c_m = 0.5``, ``c_p = -1.2`` and
+  margin 0.05 (metres for distance; we use 0.05 rad for the angle, the paper gives one
+  margin for both);
+* ``"td"`` (Eq. 6, the paper's proposal): ``r = e(t-1) - e(t)``.
+
+``e(t-1)`` at the first step of an episode is the error at reset. The paper min-max
+normalises the negative and TD rewards per episode *in the learner*; the environment
+returns the raw values above (see the training package).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .config import EnvConfig
+
+
+@dataclass(frozen=True)
+class HintConstants:
+    goal: float = 1.0  # c_g [paper]
+    move: float = 0.5  # c_m [paper]
+    penalty: float = -1.2  # c_p [paper]
+
+
+def negative_reward(error: float) -> float:
+    """Eq. 4: ``-e(t)``."""
+    return -error
+
+
+def hint_reward(error: float, previous_error: float, margin: float, c: HintConstants) -> float:
+    """Eq. 5: ``c_g`` within the margin, ``c_m`` if the error decreased, else ``c_p``."""
+    if error < margin:
+        return c.goal
+    if error < previous_error:
+        return c.move
+    return c.penalty
+
+
+def td_reward(error: float, previous_error: float) -> float:
+    """Eq. 6: ``e(t-1) - e(t)``."""
+    return previous_error - error
+
+
+def error_reward(kind: str, error: float, previous_error: float, margin: float,
+                 hint: HintConstants) -> float:
+    """The reward term of one error under reward ``kind``."""
+    if kind == "negative":
+        return negative_reward(error)
+    if kind == "hint":
+        return hint_reward(error, previous_error, margin, hint)
+    if kind == "td":
+        return td_reward(error, previous_error)
+    raise ValueError(f"unknown reward {kind!r}; expected 'negative', 'hint' or 'td'")
+
+
+@dataclass(frozen=True)
+class RewardTerms:
+    distance: float  # r_d
+    angle: float  # r_a
+
+    @property
+    def total(self) -> float:
+        """Eq. 3: ``r = r_d + r_a``."""
+        return self.distance + self.angle
+
+
+def tracking_reward(config: EnvConfig, distance_error_m: float, angle_error_rad: float,
+                    previous_distance_error_m: float, previous_angle_error_rad: float) -> RewardTerms:
+    """The tracker's reward terms for one step, as configured in ``config``."""
+    hint = HintConstants(config.hint_goal_reward, config.hint_move_reward, config.hint_penalty)
+    return RewardTerms(
+        distance=error_reward(config.reward, distance_error_m, previous_distance_error_m,
+                              config.hint_margin_distance_m, hint),
+        angle=error_reward(config.reward, angle_error_rad, previous_angle_error_rad,
+                           config.hint_margin_angle_rad, hint),
+    )

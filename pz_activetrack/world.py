@@ -1,0 +1,290 @@
+"""The physical world: a SAPIEN scene with a walled, textured arena, two e-pucks, the
+tracker's camera and optional static obstacles.
+
+Split in the manner of ManiSkill3 tasks:
+
+* :meth:`TrackingWorld._load_scene` builds everything once (about 3 ms), lazily, at the
+  first :meth:`TrackingWorld.reset`, so a world that was never reset is cheap and
+  picklable;
+* :meth:`TrackingWorld._initialize_episode` poses the robots for a new episode from a
+  seeded generator (re-posing costs ~0.04 ms; PhysX's pack/unpack is not exact, so
+  resets go through poses only);
+* :meth:`TrackingWorld.evaluate` returns the geometry the task is judged on.
+
+Coordinates: x, y on the floor, z up, metres; headings counter-clockwise from +x,
+radians. The tracker's camera looks along the tracker's heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import EnvConfig, ObstacleSpec
+from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
+from .rendering import get_renderer, set_camera_shader
+
+TRACKER = "tracker_0"
+TARGET = "target_0"
+
+FLOOR_LIGHT = (200, 200, 190)
+FLOOR_DARK = (125, 125, 120)
+WALL_COLOR = (0.45, 0.35, 0.25, 1.0)
+OBSTACLE_COLOR = (0.25, 0.35, 0.75, 1.0)
+OVERVIEW_HEIGHT_M = 0.8  # top-down render camera height; fov 1 rad shows ~0.87 m square
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Relative geometry of the two robots at one instant (planar, SI units)."""
+
+    distance_m: float  # centre-to-centre distance between the robots
+    bearing_rad: float  # direction camera -> target centre, relative to the optical axis; + = left
+    target_in_tracker: tuple[float, float]  # target centre in the tracker frame (x fwd, y left)
+    tracker_in_target: tuple[float, float]  # tracker centre in the target frame
+    relative_heading_rad: float  # tracker heading minus target heading, wrapped
+
+
+class TrackingWorld:
+    """The SAPIEN scene of one environment instance."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.scene = None
+        self.robots: dict[str, Epuck] = {}
+        self.camera = None
+        self._overview = None
+        self._target_seg_id: int | None = None
+
+    # ------------------------------------------------------------------ building
+    @property
+    def built(self) -> bool:
+        return self.scene is not None
+
+    def _load_scene(self) -> None:
+        """Create the scene: light, floor, walls, obstacles, robots, camera."""
+        import sapien
+
+        cfg = self.config
+        get_renderer()  # raises NoRenderingDeviceError with the setup command
+        set_camera_shader(cfg.camera.shader)
+        scene = sapien.Scene()
+        scene.set_timestep(cfg.world.physics_timestep_s)
+        scene.set_ambient_light([0.45, 0.45, 0.45])
+        scene.add_directional_light([0.3, 0.2, -1.0], [0.75, 0.75, 0.75])
+        self.scene = scene
+        self._add_floor()
+        self._add_walls()
+        for obstacle in cfg.world.obstacles:
+            self._add_obstacle(obstacle)
+        self.robots = {
+            TRACKER: Epuck.build(scene, TRACKER, cfg.epuck, TRACKER_COLOR, heading_marker=True),
+            TARGET: Epuck.build(scene, TARGET, cfg.epuck, TARGET_COLOR, heading_marker=True),
+        }
+        cam = cfg.camera
+        fov_y = 2.0 * math.atan(math.tan(cam.fov_x_rad / 2.0) * cam.height_px / cam.width_px)
+        self.camera = scene.add_mounted_camera(
+            "tracker_camera", self.robots[TRACKER].entity, sapien.Pose(list(cfg.epuck.camera_position_m)),
+            cam.width_px, cam.height_px, fov_y, cam.near_m, cam.far_m,
+        )
+        self._segmentation = (
+            ("PositionSegmentation", 3) if cam.shader == "minimal" else ("Segmentation", 1)
+        )
+        self._target_seg_id = int(self.robots[TARGET].entity.per_scene_id)
+
+    def _add_floor(self) -> None:
+        """A textured quad (checkerboard of ``floor_tile_m`` tiles): visual only, the
+        robots never touch it (see :mod:`pz_activetrack.epuck`)."""
+        import sapien
+        from sapien import render
+
+        w = self.config.world
+        texture = np.empty((2, 2, 4), np.uint8)
+        texture[..., 3] = 255
+        texture[0, 0, :3] = texture[1, 1, :3] = FLOOR_LIGHT
+        texture[0, 1, :3] = texture[1, 0, :3] = FLOOR_DARK
+        material = render.RenderMaterial(base_color=[1.0, 1.0, 1.0, 1.0])
+        material.base_color_texture = render.RenderTexture2D(
+            texture, "R8G8B8A8Unorm", filter_mode="nearest"
+        )
+        h = w.arena_size_m / 2
+        repeats = w.arena_size_m / (2 * w.floor_tile_m)  # the texture holds 2 x 2 tiles
+        vertices = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]], np.float32)
+        uvs = np.array([[0, 0], [repeats, 0], [repeats, repeats], [0, repeats]], np.float32)
+        normals = np.tile(np.array([0, 0, 1], np.float32), (4, 1))
+        triangles = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
+        body = render.RenderBodyComponent()
+        body.attach(render.RenderShapeTriangleMesh(vertices, triangles, normals, uvs, material))
+        floor = sapien.Entity()
+        floor.name = "floor"
+        floor.add_component(body)
+        self.scene.add_entity(floor)
+
+    def _add_walls(self) -> None:
+        import sapien
+
+        w = self.config.world
+        h, t, z = w.arena_size_m / 2, w.wall_thickness_m, w.wall_height_m / 2
+        material = sapien.render.RenderMaterial(base_color=list(WALL_COLOR))
+        for i, (cx, cy, sx, sy) in enumerate(
+            [(h + t / 2, 0, t / 2, h + t), (-h - t / 2, 0, t / 2, h + t),
+             (0, h + t / 2, h + t, t / 2), (0, -h - t / 2, h + t, t / 2)]
+        ):
+            builder = self.scene.create_actor_builder()
+            builder.add_box_collision(half_size=[sx, sy, z])
+            builder.add_box_visual(half_size=[sx, sy, z], material=material)
+            builder.set_initial_pose(sapien.Pose([cx, cy, z]))
+            builder.build_static(name=f"wall_{i}")
+
+    def _add_obstacle(self, spec: ObstacleSpec) -> None:
+        import sapien
+
+        builder = self.scene.create_actor_builder()
+        material = sapien.render.RenderMaterial(base_color=list(OBSTACLE_COLOR))
+        sx, sy, sz = spec.size_m
+        if spec.shape == "box":
+            half = [sx / 2, sy / 2, sz / 2]
+            builder.add_box_collision(half_size=half)
+            builder.add_box_visual(half_size=half, material=material)
+        else:
+            upright = sapien.Pose([0, 0, 0], [math.sqrt(0.5), 0, -math.sqrt(0.5), 0])
+            builder.add_cylinder_collision(upright, radius=sx / 2, half_length=sz / 2)
+            builder.add_cylinder_visual(upright, radius=sx / 2, half_length=sz / 2, material=material)
+        x, y = spec.position_m
+        builder.set_initial_pose(
+            sapien.Pose([x, y, sz / 2], [math.cos(spec.yaw_rad / 2), 0, 0, math.sin(spec.yaw_rad / 2)])
+        )
+        builder.build_static(name="obstacle")
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, rng: np.random.Generator) -> None:
+        """Build the scene if needed and pose the robots for a new episode."""
+        if not self.built:
+            self._load_scene()
+        self._initialize_episode(rng)
+
+    def _initialize_episode(self, rng: np.random.Generator) -> None:
+        """Tracker near the arena centre facing a random direction; the target ahead of
+        it at about the start distance, slightly off the optical axis, any heading."""
+        w = self.config.world
+        tx, ty = rng.uniform(-w.start_position_jitter_m, w.start_position_jitter_m, size=2)
+        tyaw = rng.uniform(-math.pi, math.pi)
+        distance = w.start_distance_m + rng.uniform(-w.start_distance_jitter_m, w.start_distance_jitter_m)
+        bearing = rng.uniform(-w.start_bearing_jitter_rad, w.start_bearing_jitter_rad)
+        gyaw = tyaw + rng.uniform(-w.start_heading_jitter_rad, w.start_heading_jitter_rad)
+        cx, cy = self._camera_xy(tx, ty, tyaw)
+        # place the target on the ray from the camera, at `distance` from the tracker centre
+        gx, gy = _point_on_ray_at_distance((tx, ty), (cx, cy), tyaw + bearing, distance)
+        self.robots[TRACKER].place(float(tx), float(ty), float(tyaw))
+        self.robots[TARGET].place(float(gx), float(gy), float(wrap_angle(gyaw)))
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, wheel_speeds_rad_s: dict[str, tuple[float, float]]) -> None:
+        """Advance one control period with the given wheel speeds (rad/s) per robot."""
+        for name, (left, right) in wheel_speeds_rad_s.items():
+            self.robots[name].command(left, right)
+        dt = self.config.world.physics_timestep_s
+        robots = tuple(self.robots.values())
+        for _ in range(self.config.world.physics_substeps):
+            for robot in robots:
+                robot.apply_drive(dt)
+            self.scene.step()
+
+    # ------------------------------------------------------------------ sensing
+    def tracker_view(self) -> tuple[np.ndarray, int]:
+        """Render the tracker camera: (RGB uint8 image H x W x 3, visible target pixels)."""
+        self.scene.update_render()
+        self.camera.take_picture()
+        rgb = self.camera.get_picture("Color")[..., :3]
+        image = (np.clip(rgb, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        name, channel = self._segmentation
+        seg = self.camera.get_picture(name)[..., channel]
+        return image, int(np.count_nonzero(seg == self._target_seg_id))
+
+    def _camera_xy(self, x: float, y: float, yaw: float) -> tuple[float, float]:
+        cx, cy, _ = self.config.epuck.camera_position_m
+        return (x + cx * math.cos(yaw) - cy * math.sin(yaw), y + cx * math.sin(yaw) + cy * math.cos(yaw))
+
+    def evaluate(self) -> Geometry:
+        """Relative geometry of tracker and target, from the simulator's true poses."""
+        tx, ty, tyaw = self.robots[TRACKER].pose2d()
+        gx, gy, gyaw = self.robots[TARGET].pose2d()
+        cx, cy = self._camera_xy(tx, ty, tyaw)
+        dx, dy = gx - tx, gy - ty
+        c, s = math.cos(tyaw), math.sin(tyaw)
+        cg, sg = math.cos(gyaw), math.sin(gyaw)
+        return Geometry(
+            distance_m=math.hypot(dx, dy),
+            bearing_rad=wrap_angle(math.atan2(gy - cy, gx - cx) - tyaw),
+            target_in_tracker=(c * dx + s * dy, -s * dx + c * dy),
+            tracker_in_target=(-(cg * dx + sg * dy), -(-sg * dx + cg * dy)),
+            relative_heading_rad=wrap_angle(tyaw - gyaw),
+        )
+
+    def ir_readings(self, name: str) -> np.ndarray:
+        """The robot's 8 IR proximity readings in [0, 1]: 1 - distance / range to the
+        nearest surface along each sensor ray (0 = nothing within ``ir_range_m``)."""
+        spec = self.config.epuck
+        x, y, yaw = self.robots[name].pose2d()
+        system = self.scene.physx_system
+        readings = np.zeros(len(spec.ir_sensor_angles_rad), np.float32)
+        start = spec.body_radius_m + 1e-4
+        for i, angle in enumerate(spec.ir_sensor_angles_rad):
+            d = np.array([math.cos(yaw + angle), math.sin(yaw + angle), 0.0], np.float32)
+            origin = np.array([x + start * d[0], y + start * d[1], spec.ir_height_m], np.float32)
+            hit = system.raycast(origin, d, spec.ir_range_m)
+            if hit is not None:
+                readings[i] = max(0.0, 1.0 - hit.distance / spec.ir_range_m)
+        return readings
+
+    # ------------------------------------------------------------------ overview
+    def render_overview(self, size_px: int) -> np.ndarray:
+        """Top-down frame following the robots, with the tracker's view inset (uint8 RGB)."""
+        import sapien
+
+        if self._overview is None:
+            self._overview = self.scene.add_camera("overview", size_px, size_px, 1.0, 0.05, 10.0)
+        tx, ty, _ = self.robots[TRACKER].pose2d()
+        gx, gy, _ = self.robots[TARGET].pose2d()
+        # looking straight down; image up = world +x
+        self._overview.entity.set_pose(
+            sapien.Pose([(tx + gx) / 2, (ty + gy) / 2, OVERVIEW_HEIGHT_M], [math.sqrt(0.5), 0, math.sqrt(0.5), 0])
+        )
+        self.scene.update_render()
+        self._overview.take_picture()
+        frame = (np.clip(self._overview.get_picture("Color")[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
+        self.camera.take_picture()
+        view = (np.clip(self.camera.get_picture("Color")[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
+        scale = max(1, size_px // (3 * view.shape[1]))
+        inset = np.repeat(np.repeat(view, scale, axis=0), scale, axis=1)
+        h, w = inset.shape[:2]
+        frame[: h + 4, : w + 4] = 255
+        frame[2 : h + 2, 2 : w + 2] = inset
+        return frame
+
+    def close(self) -> None:
+        """Drop the scene (the shared renderer stays alive for the next one)."""
+        self.camera = None
+        self._overview = None
+        self.robots = {}
+        self.scene = None
+
+
+def _point_on_ray_at_distance(
+    centre: tuple[float, float], origin: tuple[float, float], direction_rad: float, distance: float
+) -> tuple[float, float]:
+    """Point on the ray from ``origin`` along ``direction_rad`` whose distance to
+    ``centre`` is ``distance`` (the origin lies within ``distance`` of the centre)."""
+    ux, uy = math.cos(direction_rad), math.sin(direction_rad)
+    ox, oy = origin[0] - centre[0], origin[1] - centre[1]
+    b = ox * ux + oy * uy
+    c = ox * ox + oy * oy - distance * distance
+    t = -b + math.sqrt(b * b - c)
+    return origin[0] + t * ux, origin[1] + t * uy

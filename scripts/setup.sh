@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# One idempotent set-up for pz-activetrack: virtual environment, torch (CPU
+# build pinned first), the package in editable mode with its extras, and a
+# Vulkan device for SAPIEN's renderer. Fast (about a second) when all of it is
+# already in place.
+#
+#   bash scripts/setup.sh            # or: make setup
+#
+# Environment: PZ_VENV (default .venv), PZ_PYTHON (default python3),
+#              PZ_EXTRAS (default dev), PZ_TORCH (default 2.13.0).
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+VENV="${PZ_VENV:-$ROOT/.venv}"
+PYTHON="${PZ_PYTHON:-python3}"
+EXTRAS="${PZ_EXTRAS:-dev}"
+TORCH_VERSION="${PZ_TORCH:-2.13.0}"
+STAMP="$VENV/.pz-activetrack-setup"
+
+say() { printf '[setup] %s\n' "$*"; }
+die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
+
+# 1. Virtual environment (created once, reused afterwards).
+if [ ! -x "$VENV/bin/python" ]; then
+    say "creating virtual environment $VENV"
+    "$PYTHON" -m venv "$VENV" || die "could not create a venv with $PYTHON (install python3-venv)"
+fi
+PY="$VENV/bin/python"
+
+# 2. Python packages, reinstalled only when pyproject.toml or the torch pin changes.
+want="$(sha256sum pyproject.toml | cut -d' ' -f1) torch=$TORCH_VERSION extras=$EXTRAS"
+if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
+    "$PY" -m pip install --quiet --upgrade pip
+    if [ "$("$PY" -c 'import torch; print(torch.__version__.split("+")[0])' 2>/dev/null)" != "$TORCH_VERSION" ]; then
+        # torch first, pinned: an unpinned torch pulls a multi-GB CUDA build.
+        say "installing torch==$TORCH_VERSION"
+        "$PY" -m pip install --quiet "torch==$TORCH_VERSION"
+    fi
+    say "installing pz-activetrack[$EXTRAS] (editable)"
+    "$PY" -m pip install --quiet -e ".[$EXTRAS]"
+    echo "$want" > "$STAMP"
+fi
+
+# 3. A Vulkan device for SAPIEN (lavapipe on CPU-only machines, NVIDIA's driver on GPUs).
+vulkan_ok() { "$PY" -m pz_activetrack.device_check --quiet; }
+if ! vulkan_ok; then
+    codename="$(. /etc/os-release 2>/dev/null && echo "${VERSION_CODENAME:-}")"
+    if [ "$codename" = "bookworm" ] && command -v apt-get >/dev/null; then
+        # Debian 12's Mesa 22.3 lavapipe lacks VK_KHR_external_semaphore_fd, which
+        # SAPIEN 3 needs; bookworm-backports ships Mesa 25 with it.
+        [ "$(id -u)" = 0 ] && SUDO="" || SUDO="sudo"
+        say "no usable Vulkan device: installing mesa-vulkan-drivers from bookworm-backports"
+        if ! grep -rqs "bookworm-backports" /etc/apt/sources.list /etc/apt/sources.list.d/; then
+            printf 'Types: deb\nURIs: http://deb.debian.org/debian\nSuites: bookworm-backports\nComponents: main\nSigned-By: /usr/share/keyrings/debian-archive-keyring.gpg\n' \
+                | $SUDO tee /etc/apt/sources.list.d/bookworm-backports.sources >/dev/null
+        fi
+        $SUDO apt-get update -qq
+        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq -t bookworm-backports \
+            mesa-vulkan-drivers libvulkan1 >/dev/null
+        vulkan_ok || { "$PY" -m pz_activetrack.device_check; die "still no Vulkan device after installing Mesa from bookworm-backports"; }
+    else
+        "$PY" -m pz_activetrack.device_check || true
+        die "SAPIEN found no Vulkan rendering device. Install a Vulkan driver: on NVIDIA GPUs the NVIDIA driver with its Vulkan ICD (libnvidia-gl); on CPU-only Linux Mesa's lavapipe >= 24.3 (package mesa-vulkan-drivers), plus the Vulkan loader (libvulkan1). Then rerun: bash scripts/setup.sh"
+    fi
+fi
+say "ready: $("$PY" -m pz_activetrack.device_check --describe)"
