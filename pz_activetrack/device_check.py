@@ -1,8 +1,9 @@
 """Check that SAPIEN can render here: ``python -m pz_activetrack.device_check``.
 
-Exit status 0 when a Vulkan device renders a 64x64 camera frame, 1 otherwise (with the
-reason and what to install). ``--quiet`` prints nothing; ``--describe`` prints the
-device in one line. The check runs in this process, so call it as a subprocess if a
+Exit status 0 when SAPIEN opens a Vulkan device (and, with ``--render``, renders a
+64x64 camera frame on it; the first frame compiles shaders, ~4 s on lavapipe), 1
+otherwise, with the reason and what to install. ``--quiet`` prints nothing;
+``--describe`` prints the device in one line. The check runs in this process, so call it as a subprocess if a
 crash of the Vulkan driver must not take the caller down (the setup script does).
 """
 
@@ -12,14 +13,18 @@ import argparse
 import sys
 
 
-def check() -> str:
-    """Render one frame; return a one-line device description or raise."""
+def check(render: bool = False) -> str:
+    """Open the renderer (and render one frame); return a one-line description or raise."""
     import numpy as np
     import sapien
 
     from .rendering import device_summary, get_renderer
 
     get_renderer()
+    first = device_summary().splitlines()[0] if device_summary() else "unknown device"
+    description = f"SAPIEN {sapien.__version__} renders on {first.removeprefix('GPU: ')}"
+    if not render:
+        return description
     scene = sapien.Scene()
     scene.set_ambient_light([0.5, 0.5, 0.5])
     builder = scene.create_actor_builder()
@@ -32,17 +37,17 @@ def check() -> str:
     rgb = camera.get_picture("Color")
     if rgb.shape[:2] != (64, 64) or not np.isfinite(rgb).all() or rgb[..., 0].max() <= 0:
         raise RuntimeError("the Vulkan device rendered an empty or invalid frame")
-    first = device_summary().splitlines()[0] if device_summary() else "unknown device"
-    return f"SAPIEN {sapien.__version__} renders on {first.removeprefix('GPU: ')}"
+    return description
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quiet", action="store_true", help="print nothing, only set the exit code")
     parser.add_argument("--describe", action="store_true", help="print the device in one line")
+    parser.add_argument("--render", action="store_true", help="also render a test frame")
     args = parser.parse_args(argv)
     try:
-        description = check()
+        description = check(render=args.render)
     except Exception as exc:  # report every failure the same way
         if not args.quiet:
             print(f"pz_activetrack.device_check: FAILED: {exc}", file=sys.stderr)

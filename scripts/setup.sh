@@ -19,6 +19,10 @@ TORCH_VERSION="${PZ_TORCH:-2.13.0}"
 STAMP="$VENV/.pz-activetrack-setup"
 
 say() { printf '[setup] %s\n' "$*"; }
+LOG="$(mktemp -t pz-setup.XXXXXX)"
+trap 'rm -f "$LOG"' EXIT
+# pip's output goes to a log that is shown only when a step fails
+quiet() { "$@" >"$LOG" 2>&1 || { grep -v "is ignored: it is neither" "$LOG" >&2; die "failed: $*"; }; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
 
 # 1. Virtual environment (created once, reused afterwards).
@@ -31,20 +35,24 @@ PY="$VENV/bin/python"
 # 2. Python packages, reinstalled only when pyproject.toml or the torch pin changes.
 want="$(sha256sum pyproject.toml | cut -d' ' -f1) torch=$TORCH_VERSION extras=$EXTRAS"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$want" ]; then
-    "$PY" -m pip install --quiet --upgrade pip
+    quiet "$PY" -m pip install --upgrade pip
     if [ "$("$PY" -c 'import torch; print(torch.__version__.split("+")[0])' 2>/dev/null)" != "$TORCH_VERSION" ]; then
         # torch first, pinned: an unpinned torch pulls a multi-GB CUDA build.
         say "installing torch==$TORCH_VERSION"
-        "$PY" -m pip install --quiet "torch==$TORCH_VERSION"
+        quiet "$PY" -m pip install "torch==$TORCH_VERSION"
     fi
     say "installing pz-activetrack[$EXTRAS] (editable)"
-    "$PY" -m pip install --quiet -e ".[$EXTRAS]"
+    quiet "$PY" -m pip install -e ".[$EXTRAS]"
     echo "$want" > "$STAMP"
 fi
 
 # 3. A Vulkan device for SAPIEN (lavapipe on CPU-only machines, NVIDIA's driver on GPUs).
-vulkan_ok() { "$PY" -m pz_activetrack.device_check --quiet; }
-if ! vulkan_ok; then
+vulkan_ok() { "$PY" -m pz_activetrack.device_check --quiet "$@"; }
+if [ -f "$STAMP.render-ok" ] && vulkan_ok; then
+    :  # the device rendered a frame before and still opens: done
+elif vulkan_ok --render; then
+    touch "$STAMP.render-ok"
+else
     codename="$(. /etc/os-release 2>/dev/null && echo "${VERSION_CODENAME:-}")"
     if [ "$codename" = "bookworm" ] && command -v apt-get >/dev/null; then
         # Debian 12's Mesa 22.3 lavapipe lacks VK_KHR_external_semaphore_fd, which
@@ -55,12 +63,13 @@ if ! vulkan_ok; then
             printf 'Types: deb\nURIs: http://deb.debian.org/debian\nSuites: bookworm-backports\nComponents: main\nSigned-By: /usr/share/keyrings/debian-archive-keyring.gpg\n' \
                 | $SUDO tee /etc/apt/sources.list.d/bookworm-backports.sources >/dev/null
         fi
-        $SUDO apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq -t bookworm-backports \
-            mesa-vulkan-drivers libvulkan1 >/dev/null
-        vulkan_ok || { "$PY" -m pz_activetrack.device_check; die "still no Vulkan device after installing Mesa from bookworm-backports"; }
+        quiet $SUDO apt-get update
+        quiet env DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -t bookworm-backports \
+            mesa-vulkan-drivers libvulkan1
+        vulkan_ok --render || { "$PY" -m pz_activetrack.device_check --render; die "still no Vulkan device after installing Mesa from bookworm-backports"; }
+        touch "$STAMP.render-ok"
     else
-        "$PY" -m pz_activetrack.device_check || true
+        "$PY" -m pz_activetrack.device_check --render || true
         die "SAPIEN found no Vulkan rendering device. Install a Vulkan driver: on NVIDIA GPUs the NVIDIA driver with its Vulkan ICD (libnvidia-gl); on CPU-only Linux Mesa's lavapipe >= 24.3 (package mesa-vulkan-drivers), plus the Vulkan loader (libvulkan1). Then rerun: bash scripts/setup.sh"
     fi
 fi

@@ -1,0 +1,127 @@
+"""A short demo: one episode of a scripted target and the privileged tracker.
+
+    python -m pz_activetrack.demo --out demo_output
+
+writes ``episode.mp4`` (top-down view following the robots, the tracker's 64 x 64 camera
+inset top-left) and ``summary.json`` (steps, lost or not, mean distance and angle
+error, return), and prints the summary. The target is ``ConstantWheels`` (the paper's
+setup 1); the tracker is :class:`pz_activetrack.controllers.PrivilegedTracker`, which
+reads the true relative pose: a reference for what a camera-only learner should reach.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to ``path`` through a temporary file and an atomic rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as handle:
+            json.dump(data, handle, indent=2)
+            handle.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def run_demo(out: Path, seed: int = 0, max_cycles: int = 1000, action_type: str = "continuous",
+             video: bool = True, progress: bool = True) -> dict:
+    """Run one episode; write the video and the summary under ``out``; return the summary."""
+    import imageio.v2 as imageio
+    from tqdm import tqdm
+
+    import pz_activetrack
+    from pz_activetrack.controllers import PrivilegedTracker
+    from scripted_targets import ConstantWheels
+
+    env = pz_activetrack.parallel_env(
+        action_type=action_type, max_cycles=max_cycles, render_mode="rgb_array" if video else None
+    )
+    tracker, target = PrivilegedTracker(env.config), ConstantWheels()
+    observations, infos = env.reset(seed=seed)
+    tracker.reset(seed)
+    target.reset(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    video_path = out / "episode.mp4"
+    tmp_video = out / ".episode.tmp.mp4"
+    writer = (
+        imageio.get_writer(tmp_video, fps=env.metadata["render_fps"], codec="libx264",
+                           quality=7, macro_block_size=16)
+        if video else None
+    )
+    distance_errors, angle_errors, total_return, steps, lost = [], [], 0.0, 0, False
+    start = time.perf_counter()
+    try:
+        if writer:
+            writer.append_data(env.render())
+        with tqdm(total=max_cycles, desc="demo episode", unit="step", disable=not progress) as bar:
+            while env.agents:
+                actions = {
+                    pz_activetrack.TRACKER: tracker.act(infos[pz_activetrack.TRACKER]),
+                    pz_activetrack.TARGET: target.act(observations[pz_activetrack.TARGET]),
+                }
+                observations, rewards, terminations, _, infos = env.step(actions)
+                info = infos[pz_activetrack.TRACKER]
+                distance_errors.append(info["distance_error"])
+                angle_errors.append(info["angle_error"])
+                total_return += rewards[pz_activetrack.TRACKER]
+                steps += 1
+                lost = bool(terminations[pz_activetrack.TRACKER])
+                if writer:
+                    writer.append_data(env.render())
+                bar.update()
+    finally:
+        if writer:
+            writer.close()
+        env.close()
+    if video:
+        os.replace(tmp_video, video_path)
+    summary = {
+        "seed": seed,
+        "target_policy": repr(target),
+        "target_wheels": [float(w) for w in target.wheels],
+        "tracker": "PrivilegedTracker",
+        "action_type": action_type,
+        "reward": env.config.reward,
+        "steps": steps,
+        "max_cycles": max_cycles,
+        "target_lost": lost,
+        "mean_distance_error_m": float(np.mean(distance_errors)),
+        "mean_angle_error_rad": float(np.mean(angle_errors)),
+        "tracker_return": float(total_return),
+        "wall_clock_s": round(time.perf_counter() - start, 2),
+        "video": str(video_path) if video else None,
+    }
+    write_json_atomic(out / "summary.json", summary)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description="Run one demo episode (scripted target, privileged tracker); write a video and a summary."
+    )
+    parser.add_argument("--out", type=Path, default=Path("demo_output"), help="output folder (default: demo_output)")
+    parser.add_argument("--seed", type=int, default=0, help="episode seed (default: 0)")
+    parser.add_argument("--max-cycles", type=int, default=1000, help="episode length in steps (default: 1000)")
+    parser.add_argument("--action-type", choices=("continuous", "discrete"), default="continuous")
+    parser.add_argument("--no-video", action="store_true", help="skip the video")
+    args = parser.parse_args(argv)
+    summary = run_demo(args.out, args.seed, args.max_cycles, args.action_type, video=not args.no_video)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,16 @@
+"""Scripted target policies for pz-activetrack, and the policy protocol they share.
+
+A policy drives one agent from that agent's own observation only (no reaching into the
+simulator)::
+
+    policy.reset(seed)              # at the start of every episode
+    action = policy.act(observation)  # every step
+
+Scripted targets output the target's action: wheel speeds as fractions of the
+e-puck's 6.28 rad/s limit, ``np.ndarray`` of shape (2,), float32, in [-1, 1].
+"""
+
+from .base import Policy
+from .wheels import ConstantWheels, SwitchingWheels, DEFAULT_SPEED_RANGE
+
+__all__ = ["ConstantWheels", "DEFAULT_SPEED_RANGE", "Policy", "SwitchingWheels"]

@@ -1,0 +1,48 @@
+"""Shared fixtures. Every test uses the real SAPIEN simulator and renderer."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+ARTIFACTS = Path(os.environ.get("PZ_TEST_ARTIFACTS", ROOT / "artifacts" / "tests"))
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    """Folder for files a person looks at after the run (frames, videos)."""
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS
+
+
+@pytest.fixture(scope="session")
+def display():
+    """A display for render_mode='human' in child processes: the existing one, or a
+    private Xvfb (this process never connects to it: an X client whose server goes away
+    exits with status 1)."""
+    if os.environ.get("DISPLAY"):
+        yield os.environ["DISPLAY"]
+        return
+    xvfb = shutil.which("Xvfb")
+    if xvfb is None:
+        pytest.fail("render_mode='human' tests need a display or Xvfb: run `bash scripts/setup.sh` "
+                    "with PZ_TEST_TOOLS=1 (make test does), or apt-get install xvfb")
+    number = f":{90 + os.getpid() % 500}"
+    proc = subprocess.Popen([xvfb, number, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    socket = Path(f"/tmp/.X11-unix/X{number[1:]}")
+    for _ in range(100):
+        if socket.exists():
+            break
+        time.sleep(0.05)
+    try:
+        yield number
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
