@@ -160,10 +160,13 @@ class WorldConfig:
     wall_thickness_m: float = 0.05
     floor_tile_m: float = 0.1  # checkerboard tile: motion is visible in the camera
     # The paper (Webots) gives no control period. 32 ms is the basic time step of
-    # Webots' e-puck worlds and of the real robot's usual controller loop; physics runs
-    # in 4 sub-steps of 8 ms so that collisions are resolved finely.
+    # Webots' e-puck worlds and of the real robot's usual controller loop. Physics runs
+    # in 2 sub-steps of 16 ms: the drive is exact to second order whatever the sub-step
+    # (see epuck.py), and a robot at top speed moves 2 mm per sub-step, fine enough for
+    # PhysX to resolve contacts without penetration (tests/test_kinematics.py); 4
+    # sub-steps cost ~10 % of the env's step rate for no measurable gain.
     control_period_s: float = 0.032
-    physics_substeps: int = 4
+    physics_substeps: int = 2
     # Start state: target ahead of the tracker at about the safe distance, in view.
     start_distance_m: float = 0.2  # [paper] the safe distance s
     start_distance_jitter_m: float = 0.02  # uniform +- around start_distance_m

@@ -10,8 +10,8 @@ own forward-facing 64 x 64 RGB camera and drives its two wheels to keep the **ta
 (``target_0``, red) in view at the safe distance ``s = 0.2 m``. The target is an agent
 as well: scripted (``scripted_targets``), learned or adversarial. Both robots are
 simulated by PhysX with the two wheel angular velocities as their only control (see
-:mod:`pz_activetrack.epuck`). One step is one control period of 32 ms (4 physics
-sub-steps of 8 ms).
+:mod:`pz_activetrack.epuck`). One step is one control period of 32 ms (2 physics
+sub-steps of 16 ms).
 
 ## Action spaces
 
@@ -195,18 +195,21 @@ class ActiveTrackingEnv(ParallelEnv):
         self._world.step(wheel_speeds)
         self._step += 1
 
-        image, pixels = self._world.tracker_view()
+        # The renderer draws the camera frame while the rest of the step is computed.
+        self._world.request_view()
         geometry = self._world.evaluate()
         errors = self._tracking_errors(geometry)
         terms = tracking_reward(self.config, errors[0], errors[1], *self._errors)
         self._errors = errors
+        target_obs = self._target_observation(geometry)
+        image, pixels = self._world.read_view()
 
         self._lost_steps = self._lost_steps + 1 if pixels < self.config.lost_min_pixels else 0
         lost = self._lost_steps >= self.config.lost_patience_steps
         out_of_time = self._step >= self.config.max_cycles
         tracker_reward = float(terms.total)
         rewards = {TRACKER: tracker_reward, TARGET: float(self.config.target_reward_scale * tracker_reward)}
-        observations = {TRACKER: image, TARGET: self._target_observation(geometry)}
+        observations = {TRACKER: image, TARGET: target_obs}
         info = self._info(geometry, pixels, terms.distance, terms.angle)
         agents = self.agents
         terminations = {a: lost for a in agents}

@@ -34,6 +34,9 @@ def get_renderer():
                 _renderer = sapien.render.SapienRenderer()
             except RuntimeError as exc:
                 raise NoRenderingDeviceError(str(exc)) from exc
+        # Read colour back as 8-bit RGBA: 4x fewer bytes than float32 and no conversion.
+        # This is a process-wide SAPIEN setting.
+        sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
     return _renderer
 
 
@@ -52,11 +55,6 @@ def device_summary() -> str:
     with contextlib.redirect_stdout(buffer):
         summary = sapien.render.get_device_summary()
     return (summary or buffer.getvalue()).strip()
-
-
-def on_cpu_renderer() -> bool:
-    """True when the Vulkan device is a software rasteriser (Mesa lavapipe/llvmpipe)."""
-    return "llvmpipe" in device_summary().lower() or "lavapipe" in device_summary().lower()
 
 
 def display_available() -> bool:

@@ -198,15 +198,24 @@ class TrackingWorld:
             self.scene.step()
 
     # ------------------------------------------------------------------ sensing
-    def tracker_view(self) -> tuple[np.ndarray, int]:
-        """Render the tracker camera: (RGB uint8 image H x W x 3, visible target pixels)."""
+    def request_view(self) -> None:
+        """Start rendering the tracker camera for the current poses. The renderer works
+        while Python goes on; :meth:`read_view` waits for the frame. The env computes
+        geometry, rewards and the target's sensing in between (see ``env.step``)."""
         self.scene.update_render()
         self.camera.take_picture()
-        rgb = self.camera.get_picture("Color")[..., :3]
-        image = (np.clip(rgb, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+
+    def read_view(self) -> tuple[np.ndarray, int]:
+        """The frame requested last: (RGB uint8 H x W x 3, visible target pixels)."""
+        image = _rgb_uint8(self.camera.get_picture("Color"))
         name, channel = self._segmentation
         seg = self.camera.get_picture(name)[..., channel]
         return image, int(np.count_nonzero(seg == self._target_seg_id))
+
+    def tracker_view(self) -> tuple[np.ndarray, int]:
+        """Render the tracker camera now: (RGB uint8 image H x W x 3, visible target pixels)."""
+        self.request_view()
+        return self.read_view()
 
     def _camera_xy(self, x: float, y: float, yaw: float) -> tuple[float, float]:
         cx, cy, _ = self.config.epuck.camera_position_m
@@ -259,9 +268,9 @@ class TrackingWorld:
         )
         self.scene.update_render()
         self._overview.take_picture()
-        frame = (np.clip(self._overview.get_picture("Color")[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
+        frame = _rgb_uint8(self._overview.get_picture("Color"))
         self.camera.take_picture()
-        view = (np.clip(self.camera.get_picture("Color")[..., :3], 0, 1) * 255 + 0.5).astype(np.uint8)
+        view = _rgb_uint8(self.camera.get_picture("Color"))
         scale = max(1, size_px // (3 * view.shape[1]))
         inset = np.repeat(np.repeat(view, scale, axis=0), scale, axis=1)
         h, w = inset.shape[:2]
@@ -275,6 +284,13 @@ class TrackingWorld:
         self._overview = None
         self.robots = {}
         self.scene = None
+
+
+def _rgb_uint8(picture: np.ndarray) -> np.ndarray:
+    """RGB uint8 from a "Color" picture (uint8 as set by :mod:`.rendering`, or float)."""
+    if picture.dtype == np.uint8:
+        return np.ascontiguousarray(picture[..., :3])
+    return (np.clip(picture[..., :3], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
 def _point_on_ray_at_distance(

@@ -7,7 +7,8 @@
 #   bash scripts/setup.sh            # or: make setup
 #
 # Environment: PZ_VENV (default .venv), PZ_PYTHON (default python3),
-#              PZ_EXTRAS (default dev), PZ_TORCH (default 2.13.0).
+#              PZ_EXTRAS (default dev), PZ_TORCH (default 2.13.0),
+#              PZ_TEST_TOOLS=1 also installs Xvfb (the tests of render_mode="human").
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -71,6 +72,17 @@ else
     else
         "$PY" -m pz_activetrack.device_check --render || true
         die "SAPIEN found no Vulkan rendering device. Install a Vulkan driver: on NVIDIA GPUs the NVIDIA driver with its Vulkan ICD (libnvidia-gl); on CPU-only Linux Mesa's lavapipe >= 24.3 (package mesa-vulkan-drivers), plus the Vulkan loader (libvulkan1). Then rerun: bash scripts/setup.sh"
+    fi
+fi
+# 4. Test tools: a virtual X server for the render_mode="human" tests.
+if [ "${PZ_TEST_TOOLS:-0}" = 1 ] && ! command -v Xvfb >/dev/null; then
+    if command -v apt-get >/dev/null; then
+        [ "$(id -u)" = 0 ] && SUDO="" || SUDO="sudo"
+        say "installing Xvfb for the tests"
+        quiet $SUDO apt-get update
+        quiet env DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y xvfb
+    else
+        die "the tests need Xvfb (X virtual framebuffer) or a display; install it and rerun"
     fi
 fi
 say "ready: $("$PY" -m pz_activetrack.device_check --describe)"

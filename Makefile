@@ -1,0 +1,22 @@
+# The two commands a newcomer runs (each sets up first):
+#   make demo   - one episode, scripted target vs privileged tracker: video + summary
+#   make test   - the test suite
+PY := .venv/bin/python
+
+.PHONY: setup demo test bench lint
+
+setup:
+	bash scripts/setup.sh
+
+demo: setup
+	$(PY) -m pz_activetrack.demo --out demo_output
+
+test:
+	PZ_TEST_TOOLS=1 bash scripts/setup.sh
+	$(PY) -m pytest
+
+bench: setup
+	$(PY) -m pz_activetrack.bench --out benchmarks/results/env_throughput.json
+
+lint: setup
+	$(PY) -m ruff check pz_activetrack scripted_targets tests

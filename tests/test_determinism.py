@@ -1,0 +1,49 @@
+"""Same seed and actions give bitwise identical episodes, in and across processes."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import pz_activetrack
+
+sys.path.insert(0, str(Path(__file__).parent))
+from rollout_digest import rollout_digest  # noqa: E402
+
+HELPER = Path(__file__).parent / "rollout_digest.py"
+STEPS = 300
+
+
+@pytest.mark.parametrize("action_type", ["discrete", "continuous"])
+def test_same_seed_same_episode_in_one_process(action_type):
+    first = rollout_digest(action_type, 7, STEPS)
+    assert rollout_digest(action_type, 7, STEPS) == first
+    assert rollout_digest(action_type, 8, STEPS) != first
+
+
+def test_reset_reuses_scene_without_changing_episodes():
+    """An env that ran other episodes reproduces a fresh env's episode exactly."""
+    fresh = rollout_digest("continuous", 11, STEPS)
+    env = pz_activetrack.parallel_env(action_type="continuous")
+    rollout_digest("continuous", 3, STEPS, env=env)
+    rollout_digest("continuous", 4, 50, env=env)
+    assert rollout_digest("continuous", 11, STEPS, env=env) == fresh
+    env.close()
+
+
+def test_same_seed_same_episode_across_processes():
+    here = rollout_digest("discrete", 5, STEPS)
+    digests = []
+    for threads in ("1", "2"):
+        result = subprocess.run(
+            [sys.executable, str(HELPER), "discrete", "5", str(STEPS)],
+            capture_output=True, text=True, timeout=300,
+            env={**os.environ, "OMP_NUM_THREADS": threads},
+        )
+        assert result.returncode == 0, result.stderr
+        digests.append(result.stdout.strip())
+    assert digests == [here, here]

@@ -1,0 +1,73 @@
+"""What the cameras see: the target in the tracker's image, the overview frame, shaders."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import pz_activetrack
+from pz_activetrack.epuck import TARGET_COLOR
+
+
+def red_mask(image: np.ndarray) -> np.ndarray:
+    r, g, b = (image[..., i].astype(int) for i in range(3))
+    return (r > 90) & (r > 2 * g) & (r > 2 * b)
+
+
+@pytest.mark.parametrize("shader", ["minimal", "default"])
+def test_tracker_sees_the_red_target_where_it_is(shader, artifacts):
+    env = pz_activetrack.parallel_env(camera={"shader": shader})
+    env.reset(seed=0)
+    env._world.robots["tracker_0"].place(0.0, 0.0, 0.0)
+    env._world.robots["target_0"].place(0.2, 0.0, 0.0)
+    obs, *_ = env.step({"tracker_0": 12, "target_0": np.zeros(2)})
+    image = obs["tracker_0"]
+    Image.fromarray(np.kron(image, np.ones((4, 4, 1), np.uint8))).save(artifacts / f"tracker_view_{shader}.png")
+    mask = red_mask(image)
+    info_pixels = env.step({"tracker_0": 12, "target_0": np.zeros(2)})[4]["tracker_0"]["target_pixels"]
+    # the segmentation counts the red body plus the target's black wheels: the red
+    # pixels (the target is the only red thing) are most of it, never more
+    assert 0.8 * info_pixels <= int(mask.sum()) <= info_pixels
+    cols = np.nonzero(mask.any(axis=0))[0]
+    assert abs((cols.min() + cols.max()) / 2 - 31.5) < 2  # centred horizontally
+    # 0.074 m wide at 0.17 m from the camera: 2 atan(0.037 / 0.17) / 0.84 * 64 = 33 px
+    assert 28 <= cols.max() - cols.min() + 1 <= 38
+    # the floor is textured: the lower rows show both checker shades
+    floor = image[-8:].reshape(-1, 3).astype(int).sum(axis=1)
+    assert floor.max() - floor.min() > 60
+    env.close()
+
+
+def test_target_to_the_left_appears_on_the_left():
+    env = pz_activetrack.parallel_env()
+    env.reset(seed=0)
+    env._world.robots["tracker_0"].place(0.0, 0.0, 0.0)
+    env._world.robots["target_0"].place(0.3, 0.08, 0.0)  # left of the optical axis
+    obs, _, _, _, infos = env.step({"tracker_0": 12, "target_0": np.zeros(2)})
+    cols = np.nonzero(red_mask(obs["tracker_0"]).any(axis=0))[0]
+    assert infos["tracker_0"]["bearing_rad"] > 0
+    assert cols.mean() < 28
+    env.close()
+
+
+def test_rgb_array_overview_frame(artifacts):
+    env = pz_activetrack.parallel_env(render_mode="rgb_array", render_size_px=320)
+    env.reset(seed=1)
+    for _ in range(20):
+        env.step({"tracker_0": 12, "target_0": np.full(2, 0.3)})
+    frame = env.render()
+    assert frame.shape == (320, 320, 3) and frame.dtype == np.uint8
+    Image.fromarray(frame).save(artifacts / "overview.png")
+    # the inset (top-left, white border) holds the tracker's view, scaled up
+    view = env._world.tracker_view()[0]
+    scale = 320 // (3 * 64)
+    assert np.array_equal(frame[2:2 + 64 * scale:scale, 2:2 + 64 * scale:scale], view)
+    # the top-down part shows the red target
+    assert red_mask(frame[150:, 150:]).sum() + red_mask(frame[:, 150:]).sum() > 50
+    env.close()
+
+
+def test_target_colour_is_distinct():
+    r, g, b, _ = TARGET_COLOR
+    assert r > 0.8 and g < 0.2 and b < 0.2
