@@ -15,7 +15,6 @@ drift on shared machines; the ratio env/floor is the figure to quote.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import sys
 import time

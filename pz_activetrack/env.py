@@ -39,7 +39,10 @@ Box actions must have shape (2,) and be finite. Values outside [-1, 1] are **rej
   | 2-3 | the tracker's centre in the target's frame (x forward, y left) | m, [-15, 15] |
   | 4-5 | cos, sin of the tracker's heading relative to the target's | [-1, 1] |
   | 6 | step index / max_cycles | [0, 1] |
-  | 7-14 | IR proximity ps0..ps7 (10, 45, 90, 150 deg right, then 150, 90, 45, 10 deg left): 1 - distance/0.07 m to the nearest surface, 0 if none | [0, 1] |
+  | 7-14 | IR proximity ps0..ps7, 1 - distance / 0.07 m to the nearest surface (0: none) | [0, 1] |
+
+  The IR sensors point 10, 45, 90, 150 deg to the right, then 150, 90, 45, 10 deg to
+  the left of the heading, like the real robot's ps0..ps7.
 
 ## Rewards
 

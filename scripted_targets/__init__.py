@@ -11,6 +11,6 @@ e-puck's 6.28 rad/s limit, ``np.ndarray`` of shape (2,), float32, in [-1, 1].
 """
 
 from .base import Policy
-from .wheels import ConstantWheels, SwitchingWheels, DEFAULT_SPEED_RANGE
+from .wheels import DEFAULT_SPEED_RANGE, ConstantWheels, SwitchingWheels
 
 __all__ = ["ConstantWheels", "DEFAULT_SPEED_RANGE", "Policy", "SwitchingWheels"]
