@@ -24,6 +24,7 @@ from .config import CameraConfig, EnvConfig, EpuckSpec, ObstacleSpec, WorldConfi
 from .env import ActiveTrackingEnv
 from .exceptions import (
     ActiveTrackError,
+    CheckpointError,
     EpisodeStateError,
     InvalidActionError,
     NoRenderingDeviceError,
@@ -32,6 +33,7 @@ from .world import TARGET, TRACKER
 
 __version__ = "0.1.0"
 ENV_ID = "pz_activetrack/ActiveTracking-v0"
+TRACKER_ENV_ID = "pz_activetrack/Tracker-v0"  # Gymnasium, single agent (the tracker)
 
 raw_env = ActiveTrackingEnv
 
@@ -49,18 +51,22 @@ def env(**kwargs: Any):
 
 
 def _register() -> None:
+    import gymnasium
     import pettingzoo
 
     for kind, entry in (("parallel", parallel_env), ("aec", env)):
         registry = pettingzoo.parallel_registry if kind == "parallel" else pettingzoo.aec_registry
         if ENV_ID not in registry:
             pettingzoo.register(kind, ENV_ID, entry_point=entry)
+    if TRACKER_ENV_ID not in gymnasium.registry:
+        # no max_episode_steps: the env truncates at max_cycles itself
+        gymnasium.register(TRACKER_ENV_ID, entry_point="pz_activetrack.gym_tracker:TrackerEnv")
 
 
 _register()
 
 __all__ = [
-    "ActiveTrackError", "ActiveTrackingEnv", "CameraConfig", "ENV_ID", "EnvConfig",
+    "TRACKER_ENV_ID", "ActiveTrackError", "CheckpointError", "ActiveTrackingEnv", "CameraConfig", "ENV_ID", "EnvConfig",
     "EpisodeStateError", "EpuckSpec", "InvalidActionError", "NoRenderingDeviceError",
     "ObstacleSpec", "TARGET", "TRACKER", "WorldConfig", "env", "parallel_env", "raw_env",
 ]

@@ -150,6 +150,43 @@ class ObstacleSpec:
 
 
 @dataclass(frozen=True)
+class ObstacleField:
+    """Random static obstacles, a new seeded layout at every reset (the obstacle setup).
+
+    ``count`` boxes and upright cylinders are scattered uniformly over a disc of
+    ``region_radius_m`` around the arena centre, none within ``start_clearance_m`` of
+    either robot's start position and none closer than ``min_gap_m`` (surface to
+    surface, bounding circles) to another, so that an e-puck (0.074 m) can always pass
+    between two. All are taller than the e-puck (0.046 m): they block the robots and
+    hide the target completely from the tracker's camera (at 0.028 m).
+    """
+
+    # 30 obstacles within 1.5 m of the centre (4 per square metre): the scripted targets'
+    # curved paths mostly stay within that disc, and meet obstacles in most episodes.
+    count: int = 30
+    region_radius_m: float = 1.5
+    start_clearance_m: float = 0.3
+    min_gap_m: float = 0.15
+    cylinder_fraction: float = 0.5
+    box_side_m: tuple[float, float] = (0.05, 0.15)  # uniform range of each side
+    cylinder_diameter_m: tuple[float, float] = (0.05, 0.12)
+    height_m: tuple[float, float] = (0.06, 0.12)
+
+    def __post_init__(self) -> None:
+        _require(
+            isinstance(self.count, int) and self.count >= 0,
+            f"ObstacleField.count must be an int >= 0, got {self.count!r}",
+        )
+        _positive(self, "region_radius_m")
+        _non_negative(self, "start_clearance_m", "min_gap_m")
+        _require(0.0 <= self.cylinder_fraction <= 1.0, "ObstacleField.cylinder_fraction must be in [0, 1]")
+        for name in ("box_side_m", "cylinder_diameter_m", "height_m"):
+            low, high = getattr(self, name)
+            _require(0 < low <= high, f"ObstacleField.{name} must be a range 0 < low <= high, got {(low, high)!r}")
+            object.__setattr__(self, name, (float(low), float(high)))
+
+
+@dataclass(frozen=True)
 class WorldConfig:
     """The arena, the control period and the starting state."""
 
@@ -174,7 +211,8 @@ class WorldConfig:
     start_bearing_jitter_rad: float = 0.15  # target direction off the optical axis (fov/2 = 0.42)
     start_heading_jitter_rad: float = math.pi  # target heading: uniform +- (any direction)
     start_position_jitter_m: float = 0.1  # tracker position around the arena centre
-    obstacles: tuple[ObstacleSpec, ...] = ()
+    obstacles: tuple[ObstacleSpec, ...] = ()  # fixed obstacles, the same in every episode
+    obstacle_field: ObstacleField | None = None  # random obstacles, a layout per episode
 
     def __post_init__(self) -> None:
         _positive(
@@ -194,6 +232,15 @@ class WorldConfig:
             "WorldConfig.arena_size_m is too small for the start distance",
         )
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        _require(
+            self.obstacle_field is None or isinstance(self.obstacle_field, ObstacleField),
+            "WorldConfig.obstacle_field must be None or an ObstacleField",
+        )
+        _require(
+            self.obstacle_field is None
+            or self.obstacle_field.region_radius_m + 0.2 < self.arena_size_m / 2,
+            "WorldConfig.obstacle_field.region_radius_m must leave room inside the arena walls",
+        )
 
     @property
     def physics_timestep_s(self) -> float:
@@ -222,7 +269,8 @@ class EnvConfig:
     # Lost-target rule: the episode ends when fewer than lost_min_pixels pixels of the
     # target are visible in the tracker's camera for lost_patience_steps consecutive
     # steps. At 64 x 64 the target covers ~700 px at 0.2 m and drops under 8 px beyond
-    # ~1.3 m or when (almost) fully outside the view or occluded.
+    # ~1.3 m or when (almost) fully outside the view or occluded. 0 disables the rule
+    # (episodes then always run to max_cycles; e.g. to study a target policy alone).
     lost_min_pixels: int = 8
     lost_patience_steps: int = 1
     # Out-of-range continuous actions are rejected by default (they signal a scaling bug,
@@ -237,8 +285,12 @@ class EnvConfig:
     def __post_init__(self) -> None:
         _choice(self, "action_type", ACTION_TYPES)
         _choice(self, "reward", REWARD_TYPES)
-        for name in ("discrete_k", "max_cycles", "lost_min_pixels", "lost_patience_steps",
-                     "render_size_px"):
+        _require(
+            isinstance(self.lost_min_pixels, int) and not isinstance(self.lost_min_pixels, bool)
+            and self.lost_min_pixels >= 0,
+            f"EnvConfig.lost_min_pixels must be an int >= 0, got {self.lost_min_pixels!r}",
+        )
+        for name in ("discrete_k", "max_cycles", "lost_patience_steps", "render_size_px"):
             value = getattr(self, name)
             _require(
                 isinstance(value, int) and not isinstance(value, bool) and value >= 1,
@@ -289,6 +341,9 @@ class EnvConfig:
                         o if isinstance(o, ObstacleSpec) else ObstacleSpec(**o)
                         for o in value["obstacles"]
                     )
+                if name == "world" and isinstance(value.get("obstacle_field"), Mapping):
+                    _check_names(ObstacleField, value["obstacle_field"])
+                    value["obstacle_field"] = ObstacleField(**value["obstacle_field"])
                 _check_names(nested[name], value)
                 value = dataclasses.replace(sub, **value)
             updates[name] = value

@@ -31,7 +31,8 @@ Box actions must have shape (2,) and be finite. Values outside [-1, 1] are **rej
 
 * ``tracker_0``: the camera image, ``Box(0, 255, (64, 64, 3), uint8)`` (height, width,
   RGB), camera at (0.03, 0, 0.028) m on the body, 0.84 rad horizontal field of view.
-* ``target_0``: ``Box(low, high, (15,), float32)``, what a target could sense:
+* ``target_0``: ``Box(low, high, (15,), float32)``, what a target could sense (index
+  constants in :mod:`pz_activetrack.observations`):
 
   | index | observation | unit / range |
   |-------|-------------|--------------|
@@ -107,6 +108,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from . import observations as target_obs_layout
 from .config import EnvConfig
 from .exceptions import EpisodeStateError, InvalidActionError
 from .rendering import display_available
@@ -114,7 +116,6 @@ from .rewards import tracking_reward
 from .tracking_error import angle_error_rad, distance_error_m
 from .world import TARGET, TRACKER, TrackingWorld
 
-TARGET_OBS_BASE = 7  # entries before the IR readings (see the table above)
 _BOX_TOLERANCE = 1e-6  # float32 rounding of a value at +-1 is not "out of range"
 
 
@@ -153,6 +154,7 @@ class ActiveTrackingEnv(ParallelEnv):
         self._world = TrackingWorld(self.config)
         self._rng: np.random.Generator | None = None
         self._viewer = None
+        self._viewer_scene = None
         self._step = 0
         self._lost_steps = 0
         self._errors = (0.0, 0.0)
@@ -249,12 +251,13 @@ class ActiveTrackingEnv(ParallelEnv):
         obs = np.empty(self._observation_spaces[TARGET].shape, np.float32)
         limit = self.config.epuck.max_wheel_speed_rad_s
         left, right = self._world.robots[TARGET].wheel_speeds_rad_s
-        obs[0:2] = (left / limit, right / limit)
-        high = self._observation_spaces[TARGET].high[2]
-        obs[2:4] = np.clip(geometry.tracker_in_target, -high, high)
-        obs[4:6] = (np.cos(geometry.relative_heading_rad), np.sin(geometry.relative_heading_rad))
-        obs[6] = self._step / self.config.max_cycles
-        obs[TARGET_OBS_BASE:] = self._world.ir_readings(TARGET)
+        layout = target_obs_layout
+        obs[layout.WHEELS] = (left / limit, right / limit)
+        high = self._observation_spaces[TARGET].high[layout.TRACKER_XY]
+        obs[layout.TRACKER_XY] = np.clip(geometry.tracker_in_target, -high, high)
+        obs[layout.RELATIVE_HEADING] = (np.cos(geometry.relative_heading_rad), np.sin(geometry.relative_heading_rad))
+        obs[layout.PROGRESS] = self._step / self.config.max_cycles
+        obs[layout.IR] = self._world.ir_readings(TARGET)
         return obs
 
     def _wheel_speeds(self, actions: Any) -> dict[str, tuple[float, float]]:
@@ -339,9 +342,12 @@ class ActiveTrackingEnv(ParallelEnv):
             from .rendering import get_renderer
 
             self._viewer = Viewer(get_renderer())
+            self._viewer_scene = None
+        if self._viewer_scene is not self._world.scene:  # new scene after an obstacle layout change
             self._viewer.set_scene(self._world.scene)
             self._viewer.set_camera_xyz(-0.6, 0.0, 0.6)
             self._viewer.set_camera_rpy(0.0, -0.7, 0.0)
+            self._viewer_scene = self._world.scene
         self._world.scene.update_render()
         self._viewer.render()
         return None
@@ -361,14 +367,18 @@ class ActiveTrackingEnv(ParallelEnv):
         state = self.__dict__.copy()
         state["_world"] = TrackingWorld(self.config)
         state["_viewer"] = None
+        state["_viewer_scene"] = None
         state["agents"] = []
         state["_phase"] = "new"
         return state
 
 
 def _target_observation_space(config: EnvConfig) -> spaces.Box:
-    reach = 1.5 * config.world.arena_size_m
-    n_ir = len(config.epuck.ir_sensor_angles_rad)
-    low = np.array([-1, -1, -reach, -reach, -1, -1, 0] + [0] * n_ir, np.float32)
-    high = np.array([1, 1, reach, reach, 1, 1, 1] + [1] * n_ir, np.float32)
+    layout = target_obs_layout
+    size = layout.target_observation_size(len(config.epuck.ir_sensor_angles_rad))
+    low, high = np.zeros(size, np.float32), np.ones(size, np.float32)
+    reach = 1.5 * config.world.arena_size_m  # beyond any distance inside the arena
+    low[layout.WHEELS] = -1.0
+    low[layout.TRACKER_XY], high[layout.TRACKER_XY] = -reach, reach
+    low[layout.RELATIVE_HEADING] = -1.0
     return spaces.Box(low, high, dtype=np.float32)

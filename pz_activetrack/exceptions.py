@@ -30,3 +30,7 @@ class InvalidActionError(ActiveTrackError, ValueError):
 
 class EpisodeStateError(ActiveTrackError, RuntimeError):
     """``step`` was called before ``reset`` or after the episode ended."""
+
+
+class CheckpointError(ActiveTrackError, ValueError):
+    """A saved model is missing, unreadable or does not fit the environment."""

@@ -24,6 +24,7 @@ import numpy as np
 
 from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
+from .obstacles import sample_layout
 from .rendering import get_renderer, set_camera_shader
 
 TRACKER = "tracker_0"
@@ -33,7 +34,7 @@ FLOOR_LIGHT = (200, 200, 190)
 FLOOR_DARK = (125, 125, 120)
 WALL_COLOR = (0.45, 0.35, 0.25, 1.0)
 OBSTACLE_COLOR = (0.25, 0.35, 0.75, 1.0)
-OVERVIEW_HEIGHT_M = 0.8  # top-down render camera height; fov 1 rad shows ~0.87 m square
+OVERVIEW_HEIGHT_M = 1.4  # top-down render camera height; fov 1 rad shows a 1.5 m square
 
 
 def wrap_angle(angle_rad: float) -> float:
@@ -62,17 +63,19 @@ class TrackingWorld:
         self.camera = None
         self._overview = None
         self._target_seg_id: int | None = None
+        self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
 
     # ------------------------------------------------------------------ building
     @property
     def built(self) -> bool:
         return self.scene is not None
 
-    def _load_scene(self) -> None:
+    def _load_scene(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
         """Create the scene: light, floor, walls, obstacles, robots, camera."""
         import sapien
 
         cfg = self.config
+        self.obstacles = obstacles
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         set_camera_shader(cfg.camera.shader)
         scene = sapien.Scene()
@@ -82,7 +85,7 @@ class TrackingWorld:
         self.scene = scene
         self._add_floor()
         self._add_walls()
-        for obstacle in cfg.world.obstacles:
+        for obstacle in obstacles:
             self._add_obstacle(obstacle)
         self.robots = {
             TRACKER: Epuck.build(scene, TRACKER, cfg.epuck, TRACKER_COLOR, heading_marker=True),
@@ -165,12 +168,25 @@ class TrackingWorld:
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rng: np.random.Generator) -> None:
-        """Build the scene if needed and pose the robots for a new episode."""
-        if not self.built:
-            self._load_scene()
-        self._initialize_episode(rng)
+        """Draw the episode's start poses (and obstacle layout), build the scene if it is
+        missing or its obstacles change (~3 ms), and pose the robots."""
+        poses = self._draw_start_poses(rng)
+        obstacles = self.config.world.obstacles
+        field = self.config.world.obstacle_field
+        if field is not None:
+            keep_clear = [(x, y) for x, y, _ in poses.values()]
+            obstacles = obstacles + sample_layout(field, rng, keep_clear)
+        if not self.built or obstacles != self.obstacles:
+            self.close()
+            self._load_scene(obstacles)
+        self._initialize_episode(poses)
 
-    def _initialize_episode(self, rng: np.random.Generator) -> None:
+    def _initialize_episode(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        """Place both robots at rest at their start poses."""
+        for name, (x, y, yaw) in poses.items():
+            self.robots[name].place(x, y, yaw)
+
+    def _draw_start_poses(self, rng: np.random.Generator) -> dict[str, tuple[float, float, float]]:
         """Tracker near the arena centre facing a random direction; the target ahead of
         it at about the start distance, slightly off the optical axis, any heading."""
         w = self.config.world
@@ -182,8 +198,10 @@ class TrackingWorld:
         cx, cy = self._camera_xy(tx, ty, tyaw)
         # place the target on the ray from the camera, at `distance` from the tracker centre
         gx, gy = _point_on_ray_at_distance((tx, ty), (cx, cy), tyaw + bearing, distance)
-        self.robots[TRACKER].place(float(tx), float(ty), float(tyaw))
-        self.robots[TARGET].place(float(gx), float(gy), float(wrap_angle(gyaw)))
+        return {
+            TRACKER: (float(tx), float(ty), float(tyaw)),
+            TARGET: (float(gx), float(gy), float(wrap_angle(gyaw))),
+        }
 
     # ------------------------------------------------------------------ stepping
     def step(self, wheel_speeds_rad_s: dict[str, tuple[float, float]]) -> None:
@@ -284,6 +302,7 @@ class TrackingWorld:
         self._overview = None
         self.robots = {}
         self.scene = None
+        self.obstacles = ()
 
 
 def _rgb_uint8(picture: np.ndarray) -> np.ndarray:

@@ -1,0 +1,26 @@
+"""Layout of the target's observation vector (one place, used by the env and by policies).
+
+| slice | entries | unit / range |
+|-------|---------|--------------|
+| ``WHEELS`` 0-1 | the target's own wheel speeds (left, right), last command | fraction of max, [-1, 1] |
+| ``TRACKER_XY`` 2-3 | the tracker's centre in the target's frame (x forward, y left) | m |
+| ``RELATIVE_HEADING`` 4-5 | cos, sin of the tracker's heading relative to the target's | [-1, 1] |
+| ``PROGRESS`` 6 | step index / max_cycles | [0, 1] |
+| ``IR`` 7-14 | IR proximity ps0..ps7: 1 - distance / range to the nearest surface (0: none) | [0, 1] |
+
+The IR sensors point 10, 45, 90, 150 deg to the right (ps0..ps3), then 150, 90, 45,
+10 deg to the left (ps4..ps7) of the heading, like the real e-puck's.
+"""
+
+from __future__ import annotations
+
+WHEELS = slice(0, 2)
+TRACKER_XY = slice(2, 4)
+RELATIVE_HEADING = slice(4, 6)
+PROGRESS = 6
+IR_START = 7
+IR = slice(IR_START, None)  # 8 readings with the default EpuckSpec
+
+
+def target_observation_size(n_ir_sensors: int) -> int:
+    return IR_START + n_ir_sensors

@@ -1,0 +1,137 @@
+"""Scripted target policies in the real environment (setups 1, 2 and obstacles)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pz_activetrack
+from pz_activetrack import observations as layout
+from pz_activetrack import setups
+from pz_activetrack.config import ObstacleField
+from scripted_targets import ConstantWheels, ObstacleCourse, Policy, SwitchingWheels
+
+STOP = 12  # discrete tracker action: both wheels at 0 rad/s
+
+
+def target_wheels_over_episode(env, steps: int, seed: int) -> np.ndarray:
+    """The target's commanded wheel speeds, from its own observation, step by step."""
+    obs, _ = env.reset(seed=seed)
+    wheels = []
+    for _ in range(steps):
+        obs, *_ = env.step({"tracker_0": STOP})
+        wheels.append(env._observation[layout.WHEELS].copy())
+    return np.array(wheels)
+
+
+def test_policies_follow_the_protocol():
+    for policy in (ConstantWheels(), SwitchingWheels(), ObstacleCourse()):
+        assert isinstance(policy, Policy)
+
+
+def test_constant_wheels_keep_their_speeds_for_1000_steps():
+    env = setups.make_env("setup1", lost_min_pixels=0)
+    wheels = target_wheels_over_episode(env, 1000, seed=3)
+    assert (wheels == wheels[0]).all()
+    low, high = ConstantWheels().speed_range
+    assert (low <= wheels[0]).all() and (wheels[0] <= high).all()
+    assert wheels[0][0] != wheels[0][1]  # a curved path
+    other = target_wheels_over_episode(env, 1, seed=4)
+    assert not np.array_equal(other[0], wheels[0])  # new speeds for a new episode
+    env.close()
+
+
+def test_switching_wheels_change_exactly_every_200_steps():
+    env = setups.make_env("setup2", lost_min_pixels=0)
+    wheels = target_wheels_over_episode(env, 1000, seed=5)
+    changes = [t for t in range(1, 1000) if not np.array_equal(wheels[t], wheels[t - 1])]
+    # wheels[t] is the command of step t + 1: new speeds from step 201, 401, 601, 801 on
+    assert changes == [200, 400, 600, 800]
+    env.close()
+
+
+def test_same_seed_same_target_path_and_different_seed_different_path():
+    def path(seed):
+        env = setups.make_env("setup2", lost_min_pixels=0, max_cycles=300)
+        env.reset(seed=seed)
+        points = []
+        while env.agents:
+            env.step({"tracker_0": STOP})
+            points.append(env.unwrapped._world.robots["target_0"].pose2d())
+        env.close()
+        return np.array(points)
+
+    a, b, c = path(9), path(9), path(10)
+    assert np.array_equal(a, b)
+    assert np.abs(a - c).max() > 0.05
+
+
+def test_wheel_policies_are_deterministic_per_seed_and_cheap():
+    import time
+
+    for cls in (ConstantWheels, SwitchingWheels, ObstacleCourse):
+        p, q = cls(), cls()
+        p.reset(seed=1)
+        q.reset(seed=1)
+        obs = np.zeros(15, np.float32)
+        start = time.perf_counter()
+        for _ in range(1000):
+            assert np.array_equal(p.act(obs), q.act(obs))
+        assert (time.perf_counter() - start) / 2000 < 1e-4  # well under 0.1 ms per action
+
+
+def test_speed_range_is_validated():
+    with pytest.raises(ValueError, match="speed_range"):
+        ConstantWheels(speed_range=(0.5, 0.2))
+    with pytest.raises(ValueError, match="period"):
+        SwitchingWheels(period=0)
+
+
+def _touches_obstacle(env) -> bool:
+    for contact in env.unwrapped._world.scene.get_contacts():
+        names = {body.entity.name for body in contact.bodies}
+        if names == {"target_0", "obstacle"} and any(p.separation < 1e-3 for p in contact.points):
+            return True
+    return False
+
+
+def _episodes_with_a_hit(policy, episodes: int) -> tuple[int, int]:
+    # A denser field than the default and straighter paths, so that every episode
+    # meets obstacles; the tracker stands still and the lost rule is off, so the
+    # target roams the full 600 steps.
+    env = pz_activetrack.parallel_env(
+        lost_min_pixels=0, max_cycles=600,
+        world={"obstacle_field": ObstacleField(count=60, region_radius_m=1.5)},
+    )
+    hits = 0
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=episode)
+        policy.reset(seed=1000 + episode)
+        hit = False
+        while env.agents:
+            obs, *_ = env.step({"tracker_0": STOP, "target_0": policy.act(obs["target_0"])})
+            hit = hit or _touches_obstacle(env)
+        hits += hit
+    env.close()
+    return hits, episodes
+
+
+def test_obstacle_course_avoids_obstacles_where_plain_switching_wheels_hit_them():
+    hits, n = _episodes_with_a_hit(ObstacleCourse(speed_range=(0.45, 0.6)), 8)
+    control_hits, _ = _episodes_with_a_hit(SwitchingWheels(speed_range=(0.45, 0.6)), 8)
+    assert hits / n == 0.0, f"ObstacleCourse touched an obstacle in {hits} of {n} episodes"
+    assert control_hits / n >= 0.5, "the field is too sparse for this test to mean anything"
+
+
+def test_obstacle_course_turns_away_from_the_nearer_side():
+    policy = ObstacleCourse()
+    policy.reset(seed=0)
+    obs = np.zeros(15, np.float32)
+    obs[layout.IR_START + 0] = 0.6  # ps0: obstacle front right
+    left, right = policy.act(obs)
+    assert left < 0 < right  # turn left, in place
+    policy.reset(seed=0)
+    obs[:] = 0
+    obs[layout.IR_START + 7] = 0.6  # ps7: obstacle front left
+    left, right = policy.act(obs)
+    assert right < 0 < left
