@@ -3,12 +3,13 @@ tracker's camera and optional static obstacles.
 
 Split in the manner of ManiSkill3 tasks:
 
-* :meth:`TrackingWorld._load_scene` builds everything once (about 3 ms), lazily, at the
+* :meth:`TrackingWorld._load_scene` builds everything (about 3 ms), lazily, at the
   first :meth:`TrackingWorld.reset`, so a world that was never reset is cheap and
-  picklable;
-* :meth:`TrackingWorld._initialize_episode` poses the robots for a new episode from a
-  seeded generator (re-posing costs ~0.04 ms; PhysX's pack/unpack is not exact, so
-  resets go through poses only);
+  picklable; it is rebuilt only when the obstacles change (a random
+  :class:`~pz_activetrack.config.ObstacleField` draws a new layout every reset);
+* :meth:`TrackingWorld._initialize_episode` poses the robots for a new episode at
+  start poses drawn from a seeded generator (re-posing costs ~0.04 ms; PhysX's
+  pack/unpack is not exact, so resets go through poses only);
 * :meth:`TrackingWorld.evaluate` returns the geometry the task is judged on.
 
 Coordinates: x, y on the floor, z up, metres; headings counter-clockwise from +x,

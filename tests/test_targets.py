@@ -135,3 +135,27 @@ def test_obstacle_course_turns_away_from_the_nearer_side():
     obs[layout.IR_START + 7] = 0.6  # ps7: obstacle front left
     left, right = policy.act(obs)
     assert right < 0 < left
+
+
+@pytest.mark.parametrize("setup", ["setup1", "setup2"])
+def test_privileged_tracker_keeps_the_target_for_whole_episodes(setup):
+    """The task is solvable under the speed limits: the reference controller never
+    loses a scripted target (2 seeded episodes of 1000 steps per setup)."""
+    from pz_activetrack.controllers import PrivilegedTracker
+
+    env = setups.make_parallel_env(setup)
+    tracker, target = PrivilegedTracker(env.config), setups.target_policy(setup)
+    for episode in range(2):
+        obs, infos = env.reset(seed=100 + episode)
+        tracker.reset()
+        target.reset(seed=episode)
+        steps, errors = 0, []
+        while env.agents:
+            obs, _, _, _, infos = env.step(
+                {"tracker_0": tracker.act(infos["tracker_0"]), "target_0": target.act(obs["target_0"])}
+            )
+            steps += 1
+            errors.append(infos["tracker_0"]["distance_error"])
+        assert steps == 1000
+        assert np.mean(errors) < 0.02
+    env.close()

@@ -1,0 +1,73 @@
+"""How the privileged PI tracker does on each setup: the task is solvable under the
+speed limits. ``python benchmarks/privileged_reference.py --episodes 10``
+
+Per setup: episodes that reach 1000 steps, mean steps, mean distance error (m), and for
+the obstacle setup how often the target met obstacles and touched one. Writes
+``benchmarks/results/privileged_reference.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pz_activetrack import setups
+from pz_activetrack.controllers import PrivilegedTracker
+from pz_activetrack.demo import write_json_atomic
+
+
+def touches(env, a: str, b: str) -> bool:
+    for contact in env._world.scene.get_contacts():
+        if {body.entity.name for body in contact.bodies} == {a, b} and any(
+            p.separation < 1e-3 for p in contact.points
+        ):
+            return True
+    return False
+
+
+def run(setup: str, episodes: int) -> dict:
+    env = setups.make_parallel_env(setup)
+    tracker, target = PrivilegedTracker(env.config), setups.target_policy(setup)
+    steps, errors, met, hit = [], [], 0, 0
+    for episode in tqdm(range(episodes), desc=setup, unit="episode"):
+        obs, infos = env.reset(seed=episode)
+        tracker.reset()
+        target.reset(seed=10_000 + episode)
+        n, e, touched = 0, [], False
+        while env.agents:
+            obs, _, _, _, infos = env.step({
+                "tracker_0": tracker.act(infos["tracker_0"]),
+                "target_0": target.act(obs["target_0"]),
+            })
+            n += 1
+            e.append(infos["tracker_0"]["distance_error"])
+            if setup == "obstacles":
+                touched = touched or touches(env, "target_0", "obstacle")
+        steps.append(n)
+        errors.append(float(np.mean(e)))
+        met += getattr(target, "avoiding_steps", 0) > 0
+        hit += touched
+    env.close()
+    result = {"setup": setup, "episodes": episodes, "full_episodes": int(sum(s == 1000 for s in steps)),
+              "mean_steps": float(np.mean(steps)), "mean_distance_error_m": float(np.mean(errors))}
+    if setup == "obstacles":
+        result.update(target_met_obstacles=int(met), target_touched_obstacle=int(hit))
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/privileged_reference.json"))
+    args = parser.parse_args()
+    results = [run(s, args.episodes) for s in ("setup1", "setup2", "obstacles")]
+    write_json_atomic(args.out, {"results": results})
+    print(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()
