@@ -1,0 +1,188 @@
+"""Training pipeline: network and parameter groups, reward normalisation, the SuperSuit
+fixes, seeding, a smoke run with save/load, and resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecNormalize
+
+from train.config import TrainConfig
+from train.envs import make_vec_env
+from train.network import PaperCNN, TrackerPolicy
+from train.ppo import TrackerPPO, minmax_normalize_episodes
+from train.run import build_model, seed_everything, train
+
+TINY = dict(n_steps=64, batch_size=32, n_epochs=2, checkpoint_every_steps=64)
+
+
+def test_minmax_normalisation_per_episode():
+    rewards = np.array([[1.0, 5.0], [3.0, 5.0], [2.0, 5.0], [10.0, 7.0], [0.0, 9.0]], np.float32)
+    starts = np.array([[1, 1], [0, 0], [0, 0], [1, 0], [0, 1]], np.float32)
+    minmax_normalize_episodes(rewards, starts)
+    # env 0: episodes [1, 3, 2] and [10, 0]; env 1: [5, 5, 5, 7] and [9] (constant -> 0)
+    np.testing.assert_allclose(rewards[:, 0], [0.0, 1.0, 0.5, 1.0, 0.0])
+    np.testing.assert_allclose(rewards[:, 1], [0.0, 0.0, 0.0, 1.0, 0.0])
+
+
+def test_paper_normalisation_choice():
+    assert TrainConfig(reward="td").minmax_rewards
+    assert TrainConfig(reward="negative").minmax_rewards
+    assert not TrainConfig(reward="hint").minmax_rewards  # [paper] bounded already
+    assert not TrainConfig(reward="td", reward_normalization="vecnormalize").minmax_rewards
+    with pytest.raises(ValueError, match="reward_normalization"):
+        TrainConfig(reward_normalization="zscore")
+
+
+def test_network_shape_and_separate_actor_critic():
+    obs_space = spaces.Box(0, 255, (3, 64, 64), np.uint8)
+    cnn = PaperCNN(obs_space)
+    assert cnn.features_dim == 512
+    convs = [m for m in cnn.convs if isinstance(m, th.nn.Conv2d)]
+    pools = [m for m in cnn.convs if isinstance(m, th.nn.AvgPool2d)]
+    assert len(convs) == 3 and len(pools) == 3
+    policy = TrackerPolicy(obs_space, spaces.Discrete(25), lambda _: 1e-4)
+    assert policy.pi_features_extractor is not policy.vf_features_extractor
+    linear = [m for m in policy.mlp_extractor.policy_net if isinstance(m, th.nn.Linear)]
+    assert [m.out_features for m in linear] + [policy.action_net.out_features] == [256, 64, 25]
+    box = TrackerPolicy(obs_space, spaces.Box(-1, 1, (2,), np.float32), lambda _: 1e-4)
+    assert isinstance(box.action_net[-1], th.nn.Tanh)
+    mean = box.action_net(th.randn(5, 64) * 100)
+    assert mean.abs().max() <= 1.0
+
+
+def test_parameter_groups_have_their_own_learning_rates_and_survive_save_load(tmp_path):
+    cfg = TrainConfig(**TINY)
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), seed=0)
+    model = build_model(cfg, venv, None)
+    groups = {g["name"]: g for g in model.policy.optimizer.param_groups}
+    assert groups["actor"]["lr"] == 1e-4 and groups["critic"]["lr"] == 3e-4
+    actor_ids = {id(p) for p in groups["actor"]["params"]}
+    critic_ids = {id(p) for p in groups["critic"]["params"]}
+    assert not actor_ids & critic_ids
+    assert actor_ids | critic_ids == {id(p) for p in model.policy.parameters()}
+    model._update_learning_rate(model.policy.optimizer)  # what SB3 calls before each update
+    assert [g["lr"] for g in model.policy.optimizer.param_groups] == [1e-4, 3e-4]
+    model.save(tmp_path / "m.zip")
+    loaded = TrackerPPO.load(tmp_path / "m.zip", env=venv)
+    loaded._update_learning_rate(loaded.policy.optimizer)
+    assert {g["name"]: g["lr"] for g in loaded.policy.optimizer.param_groups} == {"actor": 1e-4, "critic": 3e-4}
+    venv.close()
+
+
+def _play(venv, steps, action=12):
+    obs = venv.reset()
+    frames, dones_seen, infos_seen = [obs.copy()], [], []
+    for _ in range(steps):
+        obs, rewards, dones, infos = venv.step(np.full(venv.num_envs, action))
+        frames.append(obs.copy())
+        dones_seen.append(dones)
+        infos_seen.append(infos)
+    return np.array(frames), dones_seen, infos_seen
+
+
+def test_env_copies_play_different_episodes_and_seed_reproduces_them():
+    a = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, seed=3)
+    frames, _, _ = _play(a, 5)
+    assert not np.array_equal(frames[:, 0], frames[:, 1])  # copies are not clones
+    b = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, seed=3)
+    frames_b, _, _ = _play(b, 5)
+    np.testing.assert_array_equal(frames, frames_b)
+    b.seed(4)  # SB3's VecEnv.seed stores the seed for the next reset instead of crashing
+    frames_c, _, _ = _play(b, 1)
+    assert not np.array_equal(frames_c[0], frames[0])
+    a.close()
+    b.close()
+
+
+def test_dones_are_boolean_and_truncation_is_reported():
+    venv = make_vec_env("setup1", {"action_type": "discrete", "max_cycles": 5, "lost_min_pixels": 0}, seed=0)
+    _, dones, infos = _play(venv, 5)
+    assert dones[-1].dtype == bool and dones[-1].all()
+    assert infos[-1][0]["TimeLimit.truncated"] is True
+    assert infos[-1][0]["terminal_observation"].shape == (64, 64, 3)
+    assert not any(d.any() for d in dones[:-1])
+    venv.close()
+
+
+def test_lost_target_is_a_termination_not_a_truncation():
+    venv = make_vec_env("setup1", {"action_type": "discrete"}, seed=0)
+    venv.reset()
+    for _ in range(300):
+        _, _, dones, infos = venv.step(np.array([4]))  # spin in place: the target leaves the view
+        if dones[0]:
+            break
+    assert dones[0] and not infos[0].get("TimeLimit.truncated", False)
+    venv.close()
+
+
+def test_vecnormalize_resets_returns_of_the_right_envs():
+    venv = make_vec_env("setup1", {"action_type": "discrete", "max_cycles": 3, "lost_min_pixels": 0},
+                        n_envs=3, n_cpus=0, seed=0)
+    norm = VecNormalize(venv, norm_obs=False, norm_reward=True)
+    norm.reset()
+    norm.returns[:] = [1.0, 2.0, 3.0]
+    for _ in range(3):
+        norm.step(np.full(3, 12))
+    # all three episodes were truncated at step 3, so every running return restarts at 0
+    np.testing.assert_array_equal(norm.returns, np.zeros(3))
+    venv.close()
+
+
+def test_truncation_bootstraps_from_the_terminal_value(monkeypatch):
+    cfg = TrainConfig(**TINY, reward="hint", env_overrides={"max_cycles": 8, "lost_min_pixels": 0})
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), seed=0)
+    model = build_model(cfg, venv, None)
+    model.policy.predict_values = lambda obs: th.full((obs.shape[0], 1), 10.0)  # a known critic
+    model.learn(64)
+    buffer = model.rollout_buffer
+    truncated = [t for t in range(1, 64) if buffer.episode_starts[t, 0]]  # each episode is 8 steps
+    assert truncated == list(range(8, 64, 8))
+    rewards = buffer.rewards[:, 0]
+    # a hint reward is the sum of two terms from {1, 0.5, -1.2} (not normalised); the last
+    # step of each truncated episode also carries gamma * V(terminal) = 0.99 * 10
+    sums = np.array(sorted({a + b for a in (1.0, 0.5, -1.2) for b in (1.0, 0.5, -1.2)}))
+    last_steps = {s - 1 for s in truncated} | {63}
+    for t in range(64):
+        value = rewards[t] - (9.9 if t in last_steps else 0.0)
+        assert np.abs(sums - value).min() < 1e-5, (t, rewards[t])
+    venv.close()
+
+
+def test_seeding_gives_the_same_first_update(tmp_path):
+    def first_update():
+        seed_everything(7)
+        cfg = TrainConfig(**TINY, seed=7)
+        venv = make_vec_env(cfg.setup, cfg.env_kwargs(), seed=7)
+        model = build_model(cfg, venv, None)
+        model.learn(64)
+        params = th.cat([p.detach().flatten() for p in model.policy.parameters()])
+        venv.close()
+        return params
+
+    np.testing.assert_allclose(first_update().numpy(), first_update().numpy(), rtol=0, atol=1e-6)
+
+
+def test_smoke_train_save_reload_act_and_resume(tmp_path):
+    cfg = TrainConfig(**TINY, episodes=10_000, timesteps=128, action_type="continuous")
+    out = tmp_path / "run"
+    model_path = train(cfg, out, progress=False)
+    for name in ("model.zip", "config.json", "episodes.csv", "checkpoints/last.zip", "checkpoints/last.json"):
+        assert (out / name).exists(), name
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["train"]["actor_lr"] == 1e-4 and saved["env"]["action_type"] == "continuous"
+    assert saved["versions"]["sapien"].startswith("3.") and saved["git_commit"]
+    model = TrackerPPO.load(model_path)
+    action, _ = model.predict(np.zeros((64, 64, 3), np.uint8), deterministic=True)
+    assert action.shape == (2,) and np.abs(action).max() <= 1.0
+    with pytest.raises(FileExistsError, match="--resume"):
+        train(cfg, out, progress=False)
+    # resume continues from the checkpoint (128 steps) to a larger budget
+    bigger = TrainConfig(**{**cfg.to_dict(), "timesteps": 256})
+    (out / "config.json").write_text(json.dumps({**saved, "train": bigger.to_dict()}))
+    train(bigger, out, resume=True, progress=False)
+    assert json.loads((out / "checkpoints" / "last.json").read_text())["timesteps"] >= 256

@@ -1,0 +1,84 @@
+"""The training pipeline's environment: setup env -> SuperSuit -> SB3 vector env.
+
+    tracker-only ParallelEnv (pz_activetrack.setups.make_env: the setup's target policy
+    swapped in by PolicyAgentWrapper)
+      -> [supersuit.frame_stack_v1, if frame_stack > 1]
+      -> supersuit.pettingzoo_env_to_vec_env_v1
+      -> supersuit.concat_vec_envs_v1(..., base_class="stable_baselines3")
+      -> SeededSB3VecEnv (the fixes below)          -> [VecNormalize, if chosen]
+
+Fixes for known traps of SuperSuit 3.11 + SB3 2.9, each tested in ``tests/test_train.py``:
+
+* ``PPO(seed=...)``, ``model.set_random_seed`` and ``venv.seed`` crash on SuperSuit vector
+  envs (no ``seed`` attribute). :class:`SeededSB3VecEnv` takes the seed itself and uses
+  it at the first reset; torch/NumPy are seeded by :func:`train.run.seed_everything`.
+* Copies made by ``concat_vec_envs_v1`` are clones with the same RNG state, so unseeded
+  they play identical episodes. The first reset passes ``seed`` down, and SuperSuit
+  resets copy ``i`` with ``seed + i``: every copy plays its own episodes.
+* SuperSuit's wrapper builds ``dones`` as uint8 when ``num_cpus <= 1``, which
+  ``VecNormalize`` then uses as integer indices (``returns[dones] = 0`` resets entries 0
+  and 1). Here ``dones`` is always boolean.
+* SuperSuit folds truncation into ``dones`` without telling SB3, so the time limit is
+  learnt as a real end of the task (PettingZoo issue 1126). Here a truncated, not
+  terminated step gets ``info["TimeLimit.truncated"] = True`` (and SuperSuit's
+  ``terminal_observation``), which :class:`train.ppo.TrackerPPO` bootstraps from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+from pz_activetrack import setups
+from pz_activetrack.world import TRACKER
+
+
+class SeededSB3VecEnv(SB3VecEnvWrapper):
+    """SuperSuit's SB3 adapter with seeding, boolean dones and truncation infos."""
+
+    def __init__(self, venv, seed: int | None = None) -> None:
+        super().__init__(venv)
+        self._pending_seed = seed
+
+    def seed(self, seed: int | None = None):
+        """Store the seed for the next reset (SB3's VecEnv convention)."""
+        self._pending_seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def reset(self, seed: int | None = None, options=None):
+        seed = self._pending_seed if seed is None else seed
+        self._pending_seed = None
+        observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+        return observations
+
+    def step_wait(self):
+        observations, rewards, terminations, truncations, infos = self.venv.step_wait()
+        terminations = np.asarray(terminations, dtype=bool)
+        truncations = np.asarray(truncations, dtype=bool)
+        dones = terminations | truncations
+        for i in range(len(dones)):
+            if truncations[i] and not terminations[i]:
+                infos[i]["TimeLimit.truncated"] = True
+        return observations, np.asarray(rewards, np.float32), dones, infos
+
+
+def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1):
+    """The tracker-only ParallelEnv of a setup, with optional frame stacking."""
+    env = setups.make_env(setup, **env_kwargs)
+    if frame_stack > 1:
+        import supersuit as ss
+
+        env = ss.frame_stack_v1(env, frame_stack)
+    return env
+
+
+def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
+                 frame_stack: int = 1):
+    """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring)."""
+    import supersuit as ss
+
+    env = make_tracker_parallel_env(setup, env_kwargs, frame_stack)
+    assert env.possible_agents == [TRACKER]
+    vec = ss.pettingzoo_env_to_vec_env_v1(env)
+    sb3 = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=n_cpus, base_class="stable_baselines3")
+    return SeededSB3VecEnv(sb3.venv, seed=seed)

@@ -1,0 +1,92 @@
+"""The paper's network (Fig. 2) as Stable-Baselines3 parts.
+
+Actor and critic are **separate** networks of the same shape: three 2D convolutions,
+each followed by ReLU and 2x2 average pooling (the paper uses average pooling "to
+avoid discarding potentially useful information"), then three fully connected layers
+with ReLU after each hidden one. The actor's last layer has ``(2k+1)^2`` logits
+(discrete) or 2 means squashed by ``tanh`` to [-1, 1] (continuous, as in the paper);
+the critic's last layer is the value. Layer sizes are not given in the paper; ours:
+
+    image 3x64x64 (scaled to [0, 1])
+    conv 5x5/2, 16 -> ReLU -> avgpool 2   -> 16x16x16
+    conv 3x3/1, 32 -> ReLU -> avgpool 2   -> 32x8x8
+    conv 3x3/1, 32 -> ReLU -> avgpool 2   -> 32x4x4 = 512
+    fc 256 -> ReLU -> fc 64 -> ReLU -> fc out
+
+Table I gives the actor and the critic their own learning rates (1e-4 / 3e-4). SB3 has
+one optimizer per policy, so :class:`TrackerPolicy` builds it with two parameter groups,
+and :class:`train.ppo.TrackerPPO` keeps each group at its own rate.
+"""
+
+from __future__ import annotations
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+FC_SIZES = (256, 64)  # the two hidden fully connected layers; the third is the output
+
+
+class PaperCNN(BaseFeaturesExtractor):
+    """Three conv + ReLU + average-pool stages, flattened (see module docstring)."""
+
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 0) -> None:
+        channels = observation_space.shape[0]  # SB3 hands images over channel-first
+        convs = nn.Sequential(
+            nn.Conv2d(channels, 16, kernel_size=5, stride=2, padding=2), nn.ReLU(), nn.AvgPool2d(2),
+            nn.Conv2d(16, 32, kernel_size=3, stride=1, padding=1), nn.ReLU(), nn.AvgPool2d(2),
+            nn.Conv2d(32, 32, kernel_size=3, stride=1, padding=1), nn.ReLU(), nn.AvgPool2d(2),
+            nn.Flatten(),
+        )
+        with th.no_grad():
+            n_flat = convs(th.zeros(1, *observation_space.shape)).shape[1]
+        super().__init__(observation_space, n_flat)
+        self.convs = convs
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return self.convs(observations)
+
+
+class TrackerPolicy(ActorCriticPolicy):
+    """Separate actor and critic (:class:`PaperCNN` + 256-64 MLP each), tanh-squashed
+    Gaussian mean for continuous actions, one optimizer with two parameter groups."""
+
+    def __init__(self, observation_space, action_space, lr_schedule, actor_lr: float = 1e-4,
+                 critic_lr: float = 3e-4, **kwargs) -> None:
+        self.actor_lr, self.critic_lr = actor_lr, critic_lr
+        kwargs.setdefault("features_extractor_class", PaperCNN)
+        kwargs.setdefault("net_arch", {"pi": list(FC_SIZES), "vf": list(FC_SIZES)})
+        kwargs.setdefault("activation_fn", nn.ReLU)
+        kwargs["share_features_extractor"] = False
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+    def _build(self, lr_schedule) -> None:
+        super()._build(lr_schedule)
+        if isinstance(self.action_space, spaces.Box):
+            # the paper squashes the continuous output with tanh; the Gaussian's mean is
+            # tanh(linear), its samples are clipped to the box before stepping the env
+            self.action_net = nn.Sequential(self.action_net, nn.Tanh())
+        actor, critic = self.actor_parameters(), self.critic_parameters()
+        self.optimizer = self.optimizer_class(
+            [{"params": actor, "lr": self.actor_lr, "name": "actor"},
+             {"params": critic, "lr": self.critic_lr, "name": "critic"}],
+            **self.optimizer_kwargs,
+        )
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        modules = [self.pi_features_extractor, self.mlp_extractor.policy_net, self.action_net]
+        params = [p for m in modules for p in m.parameters()]
+        if hasattr(self, "log_std"):
+            params.append(self.log_std)
+        return params
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        modules = [self.vf_features_extractor, self.mlp_extractor.value_net, self.value_net]
+        return [p for m in modules for p in m.parameters()]
+
+    def _get_constructor_parameters(self) -> dict:
+        data = super()._get_constructor_parameters()
+        data.update(actor_lr=self.actor_lr, critic_lr=self.critic_lr)
+        return data
