@@ -1,0 +1,96 @@
+"""The paper's gamma selection: ``python -m train.sweep``.
+
+For every (action type, reward) and every gamma of the grid (paper:
+0.01, 0.25, 0.5, 0.75, 0.99), train a tracker on setup 1 with the given budget, then
+validate it deterministically on ``--val-episodes`` episodes with validation seeds
+(disjoint from training and evaluation seeds). The chosen gamma maximises the mean
+steps per episode, ties broken by the lower mean distance error. Results are written
+after every run to ``OUT/results.json`` and ``OUT/results.md`` (atomically); finished
+runs are skipped when the command is run again, so an interrupted sweep resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import itertools
+import json
+import sys
+from pathlib import Path
+
+from .config import PAPER_GAMMA_GRID, TrainConfig
+
+
+def choose(results: list[dict]) -> dict:
+    """Chosen gamma per (action type, reward): most steps, then least distance error."""
+    chosen = {}
+    for r in results:
+        key = f"{r['action_type']}/{r['reward']}"
+        best = chosen.get(key)
+        if best is None or (r["steps_per_episode"], -r["distance_error_m"]) > (
+                best["steps_per_episode"], -best["distance_error_m"]):
+            chosen[key] = r
+    return {k: {"gamma": v["gamma"], "steps_per_episode": v["steps_per_episode"],
+                "distance_error_m": v["distance_error_m"], "run": v["run"]} for k, v in chosen.items()}
+
+
+def to_markdown(results: list[dict], chosen: dict, budget: str) -> str:
+    lines = [f"Gamma sweep on setup 1 ({budget}); validation: mean steps per episode / mean distance error (m).",
+             "", "| action type | reward | " + " | ".join(f"gamma {g}" for g in PAPER_GAMMA_GRID) + " | chosen |",
+             "|---|---|" + "---|" * (len(PAPER_GAMMA_GRID) + 1)]
+    by_key = {(r["action_type"], r["reward"], r["gamma"]): r for r in results}
+    for action_type, reward in itertools.product(("discrete", "continuous"), ("negative", "hint", "td")):
+        cells = []
+        for g in PAPER_GAMMA_GRID:
+            r = by_key.get((action_type, reward, g))
+            cells.append(f"{r['steps_per_episode']:.0f} / {r['distance_error_m']:.3f}" if r else "-")
+        pick = chosen.get(f"{action_type}/{reward}")
+        if any(c != "-" for c in cells):
+            lines.append(f"| {action_type} | {reward} | " + " | ".join(cells) + f" | {pick['gamma'] if pick else '-'} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m train.sweep", description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=Path("runs/gamma_sweep"))
+    p.add_argument("--action-types", nargs="+", default=["discrete", "continuous"], choices=["discrete", "continuous"])
+    p.add_argument("--rewards", nargs="+", default=["negative", "hint", "td"], choices=["negative", "hint", "td"])
+    p.add_argument("--gammas", nargs="+", type=float, default=list(PAPER_GAMMA_GRID))
+    p.add_argument("--episodes", type=int, default=100, help="training budget in episodes (paper: 100)")
+    p.add_argument("--timesteps", type=int, default=None, help="training budget in env steps instead")
+    p.add_argument("--val-episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+
+    from pz_activetrack.demo import write_json_atomic
+
+    from .evaluate import VALIDATION_SEED_START, evaluate
+    from .run import train
+
+    results_path = args.out / "results.json"
+    results = json.loads(results_path.read_text())["results"] if results_path.exists() else []
+    done = {(r["action_type"], r["reward"], r["gamma"]) for r in results}
+    budget = f"{args.timesteps} env steps" if args.timesteps else f"{args.episodes} episodes"
+    for action_type, reward, gamma in itertools.product(args.action_types, args.rewards, args.gammas):
+        if (action_type, reward, gamma) in done:
+            continue
+        run = args.out / f"{action_type}_{reward}_g{gamma}"
+        cfg = dataclasses.replace(TrainConfig(), action_type=action_type, reward=reward, gamma=gamma,
+                                  episodes=args.episodes, timesteps=args.timesteps, seed=args.seed)
+        print(f"[sweep] {action_type} {reward} gamma={gamma} ({budget})", flush=True)
+        train(cfg, run, resume=(run / "checkpoints" / "last.zip").exists(), progress=False)
+        val = evaluate(run, args.val_episodes, VALIDATION_SEED_START, progress=False)
+        results.append({"action_type": action_type, "reward": reward, "gamma": gamma, "run": str(run),
+                        "budget": budget, **{k: val[k] for k in ("steps_per_episode", "distance_error_m",
+                                                                  "angle_error_rad", "lost_rate")}})
+        chosen = choose(results)
+        write_json_atomic(results_path, {"budget": budget, "val_episodes": args.val_episodes,
+                                         "results": results, "chosen": chosen})
+        (args.out / ".results.md.tmp").write_text(to_markdown(results, chosen, budget))
+        (args.out / ".results.md.tmp").replace(args.out / "results.md")
+    print(to_markdown(results, choose(results), budget))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
