@@ -186,3 +186,30 @@ def test_smoke_train_save_reload_act_and_resume(tmp_path):
     (out / "config.json").write_text(json.dumps({**saved, "train": bigger.to_dict()}))
     train(bigger, out, resume=True, progress=False)
     assert json.loads((out / "checkpoints" / "last.json").read_text())["timesteps"] >= 256
+
+
+def test_sweep_chooses_most_steps_then_least_error():
+    from train.sweep import choose, to_markdown
+
+    results = [
+        {"action_type": "discrete", "reward": "td", "gamma": g, "steps_per_episode": s, "distance_error_m": e,
+         "run": f"r{g}"}
+        for g, s, e in [(0.01, 500, 0.02), (0.5, 800, 0.05), (0.99, 800, 0.03)]
+    ]
+    chosen = choose(results)
+    assert chosen["discrete/td"]["gamma"] == 0.99
+    table = to_markdown(results, chosen, "15000 env steps")
+    assert "| discrete | td | 500 / 0.020 | - | 800 / 0.050 | - | 800 / 0.030 | 0.99 |" in table
+
+
+def test_evaluate_reports_the_papers_metrics(tmp_path):
+    from train.evaluate import evaluate
+
+    cfg = TrainConfig(**TINY, timesteps=64, env_overrides={"max_cycles": 50})
+    train(cfg, tmp_path / "run", progress=False)
+    result = evaluate(tmp_path / "run", episodes=3, progress=False)
+    assert 1 <= result["steps_per_episode"] <= 50
+    assert result["distance_error_m"] >= 0 and 0 <= result["lost_rate"] <= 1
+    assert result["episodes"] == 3 and "steps_per_episode_ci95" in result
+    again = evaluate(tmp_path / "run", episodes=3, progress=False)
+    assert again == result  # fixed seeds, deterministic actions
