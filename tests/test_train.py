@@ -181,11 +181,11 @@ def test_smoke_train_save_reload_act_and_resume(tmp_path):
     assert action.shape == (2,) and np.abs(action).max() <= 1.0
     with pytest.raises(FileExistsError, match="--resume"):
         train(cfg, out, progress=False)
-    # resume continues from the checkpoint (128 steps) to a larger budget
-    bigger = TrainConfig(**{**cfg.to_dict(), "timesteps": 256})
-    (out / "config.json").write_text(json.dumps({**saved, "train": bigger.to_dict()}))
-    train(bigger, out, resume=True, progress=False)
+    # resume continues from the checkpoint (128 steps) to a larger budget, same config
+    train(TrainConfig(), out, resume=True, progress=False, budget={"timesteps": 256})
     assert json.loads((out / "checkpoints" / "last.json").read_text())["timesteps"] >= 256
+    resumed = json.loads((out / "config.json").read_text())
+    assert resumed["train"]["action_type"] == "continuous" and resumed["train"]["timesteps"] == 256
 
 
 def test_sweep_chooses_most_steps_then_least_error():
@@ -213,3 +213,33 @@ def test_evaluate_reports_the_papers_metrics(tmp_path):
     assert result["episodes"] == 3 and "steps_per_episode_ci95" in result
     again = evaluate(tmp_path / "run", episodes=3, progress=False)
     assert again == result  # fixed seeds, deterministic actions
+
+
+def test_resume_after_a_hard_kill_continues_from_the_last_checkpoint(tmp_path):
+    """kill -9 in the middle of a run: the checkpoint and its counters survive, the
+    episode log is cut back to them, and --resume finishes the budget."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "train", "--timesteps", "100000", "--n-steps", "64", "--checkpoint-every", "64",
+           "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline and not (out / "checkpoints" / "last.json").exists():
+        time.sleep(0.5)
+    time.sleep(3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    counters = json.loads((out / "checkpoints" / "last.json").read_text())
+    assert counters["timesteps"] >= 64
+    TrackerPPO.load(out / "checkpoints" / "last.zip")  # the checkpoint is whole (atomic write)
+    done = subprocess.run(cmd[:-1] + ["--resume", "--timesteps", str(counters["timesteps"] + 128)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    final = json.loads((out / "checkpoints" / "last.json").read_text())
+    assert final["timesteps"] >= counters["timesteps"] + 128
+    assert (out / "model.zip").exists()

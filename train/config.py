@@ -47,6 +47,10 @@ class TrainConfig:
     reward_normalization: str = "auto"
     frame_stack: int = 1  # >1 stacks the last k camera frames (SuperSuit frame_stack_v1)
     device: str = "auto"  # "auto": CUDA when available, else CPU
+    # torch CPU threads per training process (0: torch's default, one per core). On the
+    # 2-core machines here, 1 thread per process avoids oversubscription with the
+    # renderer's threads (benchmarks/train_throughput.py).
+    torch_threads: int = 1
     checkpoint_every_steps: int = 5000
     env_overrides: dict[str, Any] = field(default_factory=dict)  # EnvConfig fields
 
@@ -68,6 +72,7 @@ class TrainConfig:
         for name in ("n_envs", "n_steps", "batch_size", "n_epochs", "frame_stack", "checkpoint_every_steps"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, f"{name} must be an int >= 1")
         need(self.n_cpus >= 0, "n_cpus must be >= 0")
+        need(self.torch_threads >= 0, "torch_threads must be >= 0")
         for name in ("actor_lr", "critic_lr", "clip_range", "max_grad_norm"):
             need(math.isfinite(getattr(self, name)) and getattr(self, name) > 0, f"{name} must be > 0")
 

@@ -175,6 +175,16 @@ def _save_vecnormalize_atomic(env: VecNormalize, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _truncate_episode_log(path: Path, episodes: int) -> None:
+    """Keep the header and the first ``episodes`` rows (a crash may have left more)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    tmp = path.with_suffix(".csv.tmp")
+    tmp.write_text("".join(lines[: episodes + 1]))
+    tmp.replace(path)
+
+
 def build_model(cfg: TrainConfig, venv, tensorboard_log: str | None) -> TrackerPPO:
     return TrackerPPO(
         TrackerPolicy, venv,
@@ -205,19 +215,27 @@ def write_config(cfg: TrainConfig, out: Path, extra: dict | None = None) -> None
     write_json_atomic(out / "config.json", data)
 
 
-def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True) -> Path:
-    """Train as configured; returns the path of the final model (``OUT/model.zip``)."""
+def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
+          budget: dict | None = None) -> Path:
+    """Train as configured; returns the path of the final model (``OUT/model.zip``).
+
+    With ``resume``, the run continues from ``OUT/checkpoints/last.zip`` with the
+    configuration it was started with (``cfg`` is ignored), except for ``budget``
+    (``{"episodes": ..., "timesteps": ...}``), which may extend it.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     last = out / "checkpoints" / "last.zip"
     if resume:
         if not (out / "config.json").exists():
             raise FileNotFoundError(f"nothing to resume in {out}: no config.json (start without --resume)")
-        saved = TrainConfig.load(out / "config.json")
-        if saved.to_dict() != cfg.to_dict():
-            cfg = saved  # a resumed run keeps the configuration it was started with
+        cfg = TrainConfig.load(out / "config.json")
+        if budget:
+            cfg = TrainConfig.from_dict({**cfg.to_dict(), **budget})
     elif (out / "config.json").exists() and last.exists():
         raise FileExistsError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    if cfg.torch_threads:
+        th.set_num_threads(cfg.torch_threads)
     seed_everything(cfg.seed)
     venv = make_vec_env(cfg.setup, cfg.env_kwargs(), cfg.n_envs, cfg.n_cpus, cfg.seed, cfg.frame_stack)
     if cfg.vecnormalize:
@@ -226,6 +244,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     if resume and last.exists():
         counters = json.loads((out / "checkpoints" / "last.json").read_text())
         episodes_done = counters["episodes"]
+        _truncate_episode_log(out / "episodes.csv", episodes_done)  # rows written after the checkpoint
         if cfg.vecnormalize and (out / "checkpoints" / "vecnormalize.pkl").exists():
             venv = VecNormalize.load(str(out / "checkpoints" / "vecnormalize.pkl"), venv.venv)
         model = TrackerPPO.load(last, env=venv, device=resolve_device(cfg.device))

@@ -1,0 +1,78 @@
+"""Promote a training run to a shipped tracker: ``python -m train.ship RUN NAME``.
+
+Copies the run's ``model.zip`` (without the optimizer state, which only training needs),
+``config.json``, ``episodes.csv`` and ``learning_curve.png`` to ``trackers/NAME/``,
+evaluates the model there on ``--episodes`` fixed-seed episodes (provisional metric,
+:mod:`train.evaluate`) into ``trackers/NAME/eval.json``, and rewrites the table
+``trackers/README.md`` from every shipped tracker's ``eval.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACKERS = ROOT / "trackers"
+
+
+def copy_without_optimizer(src: Path, dst: Path) -> None:
+    """Copy an SB3 model zip, leaving out ``policy.optimizer.pth`` (loads fine; a
+    resumed training would start a fresh Adam state)."""
+    fd, tmp = tempfile.mkstemp(dir=dst.parent, suffix=".zip")
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(open(fd, "wb"), "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename != "policy.optimizer.pth":
+                zout.writestr(item, zin.read(item.filename))
+    Path(tmp).replace(dst)
+
+
+def table() -> str:
+    rows = ["| tracker | action | reward | gamma | training steps | steps / episode (95% CI) | "
+            "distance error m (95% CI) | lost rate |", "|---|---|---|---|---|---|---|---|"]
+    for folder in sorted(TRACKERS.glob("*/eval.json")):
+        e = json.loads(folder.read_text())
+        c = json.loads((folder.parent / "config.json").read_text())
+        t = c["train"]
+        rows.append(
+            f"| {folder.parent.name} | {t['action_type']} | {t['reward']} | {t['gamma']} | "
+            f"{c.get('result', {}).get('timesteps', '?')} | {e['steps_per_episode']:.0f} ± "
+            f"{e['steps_per_episode_ci95']:.0f} | {e['distance_error_m']:.3f} ± {e['distance_error_m_ci95']:.3f} | "
+            f"{e['lost_rate']:.2f} |")
+    return "\n".join(rows) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m train.ship", description=__doc__.splitlines()[0])
+    p.add_argument("run", type=Path, nargs="?", help="run folder written by python -m train")
+    p.add_argument("name", nargs="?", help="name under trackers/")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--table-only", action="store_true", help="only rewrite trackers/README.md")
+    args = p.parse_args(argv)
+    from pz_activetrack.demo import write_json_atomic
+
+    from .evaluate import evaluate
+
+    if not args.table_only:
+        if args.run is None or args.name is None:
+            p.error("RUN and NAME are required (or --table-only)")
+        dst = TRACKERS / args.name
+        dst.mkdir(parents=True, exist_ok=True)
+        copy_without_optimizer(args.run / "model.zip", dst / "model.zip")
+        for name in ("config.json", "episodes.csv", "learning_curve.png"):
+            if (args.run / name).exists():
+                shutil.copyfile(args.run / name, dst / name)
+        write_json_atomic(dst / "eval.json", evaluate(dst, args.episodes))
+    header = (TRACKERS / "HEADER.md").read_text() if (TRACKERS / "HEADER.md").exists() else ""
+    (TRACKERS / "README.md").write_text(header + table())
+    print(table())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
