@@ -243,3 +243,21 @@ def test_resume_after_a_hard_kill_continues_from_the_last_checkpoint(tmp_path):
     final = json.loads((out / "checkpoints" / "last.json").read_text())
     assert final["timesteps"] >= counters["timesteps"] + 128
     assert (out / "model.zip").exists()
+
+
+def test_shipped_copy_without_optimizer_loads_and_acts_the_same(tmp_path):
+    import zipfile
+
+    from train.ship import copy_without_optimizer
+
+    cfg = TrainConfig(**TINY, timesteps=64)
+    train(cfg, tmp_path / "run", progress=False)
+    src, dst = tmp_path / "run" / "model.zip", tmp_path / "shipped.zip"
+    copy_without_optimizer(src, dst)
+    assert zipfile.ZipFile(dst).getinfo("policy.optimizer.pth").file_size < 0.1 * zipfile.ZipFile(
+        src).getinfo("policy.optimizer.pth").file_size
+    assert dst.stat().st_size < 0.6 * src.stat().st_size
+    obs = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    a = TrackerPPO.load(src).predict(obs, deterministic=True)[0]
+    b = TrackerPPO.load(dst).predict(obs, deterministic=True)[0]
+    np.testing.assert_array_equal(a, b)

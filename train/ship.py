@@ -1,6 +1,6 @@
 """Promote a training run to a shipped tracker: ``python -m train.ship RUN NAME``.
 
-Copies the run's ``model.zip`` (without the optimizer state, which only training needs),
+Copies the run's ``model.zip`` (with the Adam moments dropped, which only training needs),
 ``config.json``, ``episodes.csv`` and ``learning_curve.png`` to ``trackers/NAME/``,
 evaluates the model there on ``--episodes`` fixed-seed episodes (provisional metric,
 :mod:`train.evaluate`) into ``trackers/NAME/eval.json``, and rewrites the table
@@ -13,8 +13,6 @@ import argparse
 import json
 import shutil
 import sys
-import tempfile
-import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,14 +20,15 @@ TRACKERS = ROOT / "trackers"
 
 
 def copy_without_optimizer(src: Path, dst: Path) -> None:
-    """Copy an SB3 model zip, leaving out ``policy.optimizer.pth`` (loads fine; a
-    resumed training would start a fresh Adam state)."""
-    fd, tmp = tempfile.mkstemp(dir=dst.parent, suffix=".zip")
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(open(fd, "wb"), "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            if item.filename != "policy.optimizer.pth":
-                zout.writestr(item, zin.read(item.filename))
-    Path(tmp).replace(dst)
+    """Save the model of ``src`` to ``dst`` with an empty optimizer state (the Adam
+    moments are two thirds of the file); it loads and acts the same, and a training
+    resumed from it starts with fresh moments."""
+    from .ppo import TrackerPPO
+    from .run import save_model_atomic
+
+    model = TrackerPPO.load(src, device="cpu")
+    model.policy.optimizer.state.clear()
+    save_model_atomic(model, dst)
 
 
 def table() -> str:
