@@ -41,7 +41,7 @@ def minmax_normalize_episodes(rewards: np.ndarray, episode_starts: np.ndarray) -
     n_steps, n_envs = rewards.shape
     for env in range(n_envs):
         starts = [0] + [t for t in range(1, n_steps) if episode_starts[t, env]] + [n_steps]
-        for begin, end in zip(starts[:-1], starts[1:]):
+        for begin, end in zip(starts[:-1], starts[1:], strict=True):
             segment = rewards[begin:end, env]
             low, high = segment.min(), segment.max()
             rewards[begin:end, env] = (segment - low) / (high - low) if high > low else 0.0

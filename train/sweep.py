@@ -46,7 +46,8 @@ def to_markdown(results: list[dict], chosen: dict, budget: str) -> str:
             cells.append(f"{r['steps_per_episode']:.0f} / {r['distance_error_m']:.3f}" if r else "-")
         pick = chosen.get(f"{action_type}/{reward}")
         if any(c != "-" for c in cells):
-            lines.append(f"| {action_type} | {reward} | " + " | ".join(cells) + f" | {pick['gamma'] if pick else '-'} |")
+            chosen_gamma = pick["gamma"] if pick else "-"
+            lines.append(f"| {action_type} | {reward} | " + " | ".join(cells) + f" | {chosen_gamma} |")
     return "\n".join(lines) + "\n"
 
 
