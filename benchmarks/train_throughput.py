@@ -3,8 +3,10 @@
 
 Each configuration trains the default discrete TD tracker on setup 1 for ``--steps`` env
 steps (after a 1000-step warm-up rollout that compiles shaders and allocates), with
-``n_steps`` = 1000 per env and the paper's batch size and epochs, and reports wall-clock
-env steps per second. Writes ``benchmarks/results/train_throughput.json``.
+``n_steps`` = 1000 in all per rollout and the paper's batch size and epochs, and reports
+wall-clock env steps per second. Each configuration runs in a fresh process (SuperSuit
+forks its workers, which must happen before SAPIEN's renderer exists in the parent).
+Writes ``benchmarks/results/train_throughput.json``.
 """
 
 from __future__ import annotations
@@ -45,9 +47,15 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=4000)
     p.add_argument("--out", type=Path, default=Path("benchmarks/results/train_throughput.json"))
     args = p.parse_args()
+    import subprocess
+    import sys
+
     rows = []
     for label, n_envs, n_cpus in CONFIGS:
-        rate = measure(n_envs, n_cpus, args.steps)
+        code = ("import sys; sys.path.insert(0, 'benchmarks'); from train_throughput import measure; "
+                f"print(measure({n_envs}, {n_cpus}, {args.steps}))")
+        result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+        rate = float(result.stdout.strip().splitlines()[-1])
         rows.append({"config": label, "n_envs": n_envs, "n_cpus": n_cpus, "env_steps_per_s": round(rate, 1)})
         print(f"{label}: {rate:.0f} env steps/s", flush=True)
     write_json_atomic(args.out, {"steps": args.steps, "results": rows})

@@ -261,3 +261,13 @@ def test_shipped_copy_without_optimizer_loads_and_acts_the_same(tmp_path):
     a = TrackerPPO.load(src).predict(obs, deterministic=True)[0]
     b = TrackerPPO.load(dst).predict(obs, deterministic=True)[0]
     np.testing.assert_array_equal(a, b)
+
+
+def test_multiprocess_vec_env_after_sapien_init_is_a_clear_error():
+    import pz_activetrack
+
+    env = pz_activetrack.parallel_env()
+    env.reset(seed=0)  # the renderer now exists in this process
+    with pytest.raises(RuntimeError, match="fork"):
+        make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, n_cpus=2)
+    env.close()

@@ -48,8 +48,9 @@ class TrainConfig:
     frame_stack: int = 1  # >1 stacks the last k camera frames (SuperSuit frame_stack_v1)
     device: str = "auto"  # "auto": CUDA when available, else CPU
     # torch CPU threads per training process (0: torch's default, one per core). On the
-    # 2-core machines here, 1 thread per process avoids oversubscription with the
-    # renderer's threads (benchmarks/train_throughput.py).
+    # 2-core machines here two trainings side by side ran at ~10 env steps/s each with
+    # torch's default of 2 threads (oversubscribed with the renderer's threads) and at
+    # ~95 each with 1 thread (and LP_NUM_THREADS=1 for lavapipe).
     torch_threads: int = 1
     checkpoint_every_steps: int = 5000
     env_overrides: dict[str, Any] = field(default_factory=dict)  # EnvConfig fields

@@ -77,6 +77,14 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
     """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring)."""
     import supersuit as ss
 
+    from pz_activetrack import rendering
+
+    if n_cpus > 1 and rendering._renderer is not None:
+        raise RuntimeError(
+            "SuperSuit starts its worker processes by fork, and this process already created SAPIEN's "
+            "Vulkan renderer: the workers would hang. Build multi-process vector envs before any env of "
+            "this process is reset (e.g. in a fresh process), or use n_cpus=1."
+        )
     env = make_tracker_parallel_env(setup, env_kwargs, frame_stack)
     assert env.possible_agents == [TRACKER]
     vec = ss.pettingzoo_env_to_vec_env_v1(env)
