@@ -20,15 +20,6 @@ from pz_activetrack.controllers import PrivilegedTracker
 from pz_activetrack.demo import write_json_atomic
 
 
-def touches(env, a: str, b: str) -> bool:
-    for contact in env._world.scene.get_contacts():
-        if {body.entity.name for body in contact.bodies} == {a, b} and any(
-            p.separation < 1e-3 for p in contact.points
-        ):
-            return True
-    return False
-
-
 def run(setup: str, episodes: int) -> dict:
     env = setups.make_parallel_env(setup)
     tracker, target = PrivilegedTracker(env.config), setups.target_policy(setup)
@@ -46,7 +37,7 @@ def run(setup: str, episodes: int) -> dict:
             n += 1
             e.append(infos["tracker_0"]["distance_error"])
             if setup == "obstacles":
-                touched = touched or touches(env, "target_0", "obstacle")
+                touched = touched or env._world.touching("target_0", "obstacle")
         steps.append(n)
         errors.append(float(np.mean(e)))
         met += getattr(target, "avoiding_steps", 0) > 0

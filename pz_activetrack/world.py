@@ -272,6 +272,16 @@ class TrackingWorld:
                 readings[i] = max(0.0, 1.0 - hit.distance / spec.ir_range_m)
         return readings
 
+    def touching(self, name_a: str, name_b: str, tolerance_m: float = 1e-3) -> bool:
+        """True when PhysX reports a contact closer than ``tolerance_m`` between an
+        entity named ``name_a`` and one named ``name_b`` (e.g. "target_0", "obstacle")."""
+        for contact in self.scene.get_contacts():
+            if {body.entity.name for body in contact.bodies} == {name_a, name_b} and any(
+                point.separation < tolerance_m for point in contact.points
+            ):
+                return True
+        return False
+
     # ------------------------------------------------------------------ overview
     def render_overview(self, size_px: int) -> np.ndarray:
         """Top-down frame following the robots, with the tracker's view inset (uint8 RGB)."""

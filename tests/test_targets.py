@@ -87,14 +87,6 @@ def test_speed_range_is_validated():
         SwitchingWheels(period=0)
 
 
-def _touches_obstacle(env) -> bool:
-    for contact in env.unwrapped._world.scene.get_contacts():
-        names = {body.entity.name for body in contact.bodies}
-        if names == {"target_0", "obstacle"} and any(p.separation < 1e-3 for p in contact.points):
-            return True
-    return False
-
-
 def _episodes_with_a_hit(policy, episodes: int) -> tuple[int, int]:
     # A denser field than the default and straighter paths, so that every episode
     # meets obstacles; the tracker stands still and the lost rule is off, so the
@@ -110,7 +102,7 @@ def _episodes_with_a_hit(policy, episodes: int) -> tuple[int, int]:
         hit = False
         while env.agents:
             obs, *_ = env.step({"tracker_0": STOP, "target_0": policy.act(obs["target_0"])})
-            hit = hit or _touches_obstacle(env)
+            hit = hit or env._world.touching("target_0", "obstacle")
         hits += hit
     env.close()
     return hits, episodes
