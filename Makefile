@@ -19,4 +19,4 @@ bench: setup
 	$(PY) -m pz_activetrack.bench --out benchmarks/results/env_throughput.json
 
 lint: setup
-	$(PY) -m ruff check pz_activetrack scripted_targets train benchmarks tests
+	$(PY) -m ruff check pz_activetrack scripted_targets train eval benchmarks tests
