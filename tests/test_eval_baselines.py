@@ -3,7 +3,6 @@ tracking, the random tracker's seeding, the privileged baseline's interface."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import pz_activetrack
