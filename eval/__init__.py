@@ -1,3 +1,8 @@
-"""Evaluation of trackers against target policies, with the paper's metrics (work in
-progress: the metrics and the paper's figures are here; the runner, the tables mode,
-the baselines and the videos are not yet)."""
+"""Evaluation of trackers against target setups with the paper's metrics:
+``python -m eval run ...`` and ``python -m eval tables ...`` (see ``--help``).
+
+Modules: :mod:`eval.metrics` (per-episode metrics, 95 % CIs), :mod:`eval.paper` (the
+paper's Tables II-VI), :mod:`eval.baselines` (random, privileged, passive pipeline),
+:mod:`eval.runner` (fixed seeds, 1..N processes), :mod:`eval.tables` (the tables).
+Videos and trajectory plots are not written yet.
+"""
