@@ -22,7 +22,8 @@ from pathlib import Path
 
 from .metrics import EpisodeRecorder, aggregate
 
-EVAL_SEED_START = 1_000_000  # the same evaluation seeds as train.evaluate
+EVAL_SEED_START = 1_000_000  # evaluation seeds: disjoint from training (0, 1, ...) and validation
+VALIDATION_SEED_START = 500_000  # the gamma sweep's validation seeds
 BASELINES = ("random", "privileged", "passive")
 
 

@@ -207,11 +207,11 @@ def test_evaluate_reports_the_papers_metrics(tmp_path):
 
     cfg = TrainConfig(**TINY, timesteps=64, env_overrides={"max_cycles": 50})
     train(cfg, tmp_path / "run", progress=False)
-    result = evaluate(tmp_path / "run", episodes=3, progress=False)
+    result = evaluate(tmp_path / "run", episodes=3)
     assert 1 <= result["steps_per_episode"] <= 50
     assert result["distance_error_m"] >= 0 and 0 <= result["lost_rate"] <= 1
     assert result["episodes"] == 3 and "steps_per_episode_ci95" in result
-    again = evaluate(tmp_path / "run", episodes=3, progress=False)
+    again = evaluate(tmp_path / "run", episodes=3)
     assert again == result  # fixed seeds, deterministic actions
 
 

@@ -1,79 +1,40 @@
-"""Provisional evaluation of a trained tracker (the eval issue will supersede it):
-``python -m train.evaluate RUN_DIR --episodes 100``.
+"""Evaluate a training run on its own setup: ``python -m train.evaluate RUN_DIR --episodes 100``.
 
-Runs the model deterministically on fixed seeds (``seed_start``, ``seed_start + 1``, ...)
-in the env rebuilt from the run's ``config.json`` and reports, as the paper does, the
-mean distance error |d - s| over each episode (m) and the control steps per episode
-(max 1000, early end when the target is lost), with 95 % confidence intervals
-(normal approximation), plus the mean angle error and the lost rate.
+A thin front end of :func:`eval.runner.evaluate` for run folders (used by the sweep and
+by ``train.ship``): deterministic actions on fixed seeds (``seed_start + i``) in the env
+rebuilt from the run's ``config.json``; the paper's mean distance error |d - s| (m) and
+control steps per episode (max 1000), with 95 % confidence intervals, plus the mean
+angle error, lost and success rates and the return.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
-import numpy as np
+from eval.runner import EVAL_SEED_START, VALIDATION_SEED_START
 
-EVAL_SEED_START = 1_000_000  # evaluation seeds: disjoint from training and validation
-VALIDATION_SEED_START = 500_000
+__all__ = ["EVAL_SEED_START", "VALIDATION_SEED_START", "evaluate"]
 
 
-def load_run(run: str | Path):
+def evaluate(run: str | Path, episodes: int = 100, seed_start: int = EVAL_SEED_START,
+             setup: str | None = None) -> dict:
+    """Aggregate metrics of a run's model (see :func:`eval.runner.evaluate`), on the run's
+    training setup unless ``setup`` is given."""
+    from eval.runner import evaluate as run_evaluation
+
     from .config import TrainConfig
-    from .ppo import TrackerPPO
 
     run = Path(run)
-    model_path = run / "model.zip" if run.is_dir() else run
-    config_path = model_path.parent / "config.json"
+    config_path = (run if run.is_dir() else run.parent) / "config.json"
     if not config_path.exists():
-        raise FileNotFoundError(f"no config.json beside {model_path}: evaluate a folder written by `python -m train`")
+        raise FileNotFoundError(f"no config.json beside {run}: evaluate a folder written by `python -m train`")
     cfg = TrainConfig.load(config_path)
-    return cfg, TrackerPPO.load(model_path, device="cpu")
-
-
-def mean_ci(values) -> tuple[float, float]:
-    """Mean and half-width of its 95 % confidence interval."""
-    values = np.asarray(values, dtype=float)
-    if len(values) < 2:
-        return float(values.mean()), float("nan")
-    return float(values.mean()), float(1.96 * values.std(ddof=1) / math.sqrt(len(values)))
-
-
-def evaluate(run: str | Path, episodes: int = 100, seed_start: int = EVAL_SEED_START, setup: str | None = None,
-             progress: bool = True) -> dict:
-    from tqdm import tqdm
-
-    from .envs import make_tracker_parallel_env
-
-    cfg, model = load_run(run)
-    env = make_tracker_parallel_env(setup or cfg.setup, cfg.env_kwargs(), cfg.frame_stack)
-    steps, distance, angle, lost = [], [], [], []
-    for episode in tqdm(range(episodes), desc="evaluate", unit="episode", disable=not progress):
-        obs, _ = env.reset(seed=seed_start + episode)
-        n, d, a, was_lost = 0, 0.0, 0.0, False
-        while env.agents:
-            action, _ = model.predict(obs["tracker_0"], deterministic=True)
-            obs, _, terms, _, infos = env.step({"tracker_0": action})
-            n += 1
-            d += infos["tracker_0"]["distance_error"]
-            a += infos["tracker_0"]["angle_error"]
-            was_lost = bool(terms["tracker_0"])
-        steps.append(n)
-        distance.append(d / n)
-        angle.append(a / n)
-        lost.append(was_lost)
-    env.close()
-    result = {"run": str(run), "setup": setup or cfg.setup, "episodes": episodes, "seed_start": seed_start}
-    for name, values in (("steps_per_episode", steps), ("distance_error_m", distance), ("angle_error_rad", angle),
-                         ("lost_rate", lost)):
-        mean, ci = mean_ci(values)
-        result[name] = mean
-        result[name + "_ci95"] = ci
-    return result
+    result = run_evaluation(str(run), setup or cfg.setup, episodes, seed_start)
+    result.pop("per_episode")
+    return {**result, "run": str(run), "episodes": episodes}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
                                   episodes=args.episodes, timesteps=args.timesteps, seed=args.seed)
         print(f"[sweep] {action_type} {reward} gamma={gamma} ({budget})", flush=True)
         train(cfg, run, resume=(run / "checkpoints" / "last.zip").exists(), progress=False)
-        val = evaluate(run, args.val_episodes, VALIDATION_SEED_START, progress=False)
+        val = evaluate(run, args.val_episodes, VALIDATION_SEED_START)
         results.append({"action_type": action_type, "reward": reward, "gamma": gamma, "run": str(run),
                         "budget": budget, **{k: val[k] for k in ("steps_per_episode", "distance_error_m",
                                                                   "angle_error_rad", "lost_rate")}})
