@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -33,14 +32,18 @@ def display():
     if xvfb is None:
         pytest.fail("render_mode='human' tests need a display or Xvfb: run `bash scripts/setup.sh` "
                     "with PZ_TEST_TOOLS=1 (make test does), or apt-get install xvfb")
-    number = f":{90 + os.getpid() % 500}"
-    proc = subprocess.Popen([xvfb, number, "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    socket = Path(f"/tmp/.X11-unix/X{number[1:]}")
-    for _ in range(100):
-        if socket.exists():
-            break
-        time.sleep(0.05)
+    # Xvfb picks a free display itself and writes its number to the pipe (-displayfd),
+    # so parallel test runs never collide; a loaded machine may take a while to start it.
+    read_fd, write_fd = os.pipe()
+    proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(write_fd,))
+    os.close(write_fd)
+    with os.fdopen(read_fd) as pipe:
+        line = pipe.readline().strip()  # blocks until Xvfb is ready (or has died)
+    if not line:
+        proc.kill()
+        pytest.fail("Xvfb did not start")
+    number = f":{line}"
     try:
         yield number
     finally:
