@@ -16,8 +16,8 @@ import numpy as np
 from tqdm import tqdm
 
 from pz_activetrack import setups
+from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.controllers import PrivilegedTracker
-from pz_activetrack.demo import write_json_atomic
 
 
 def run(setup: str, episodes: int) -> dict:

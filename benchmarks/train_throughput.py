@@ -17,7 +17,7 @@ import json
 import time
 from pathlib import Path
 
-from pz_activetrack.demo import write_json_atomic
+from pz_activetrack.atomic import write_json_atomic
 from train.config import TrainConfig
 from train.envs import make_vec_env
 from train.run import build_model, seed_everything

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
                           overrides)
         summary = {k: v for k, v in result.items() if k != "per_episode"}
         if args.out:
-            from pz_activetrack.demo import write_json_atomic
+            from pz_activetrack.atomic import write_json_atomic
 
             write_json_atomic(args.out, result)
         print(json.dumps(summary, indent=2))

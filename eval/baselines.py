@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from pz_activetrack.config import EnvConfig
-from pz_activetrack.controllers import PrivilegedTracker
+from pz_activetrack.controllers import PrivilegedTracker, wheel_fractions_to_action
 
 
 class RandomTracker:
@@ -99,8 +99,4 @@ class PassiveTracker:
             distance, bearing = estimate
             self._last_side = 1.0 if bearing >= 0 else -1.0
             left, right = self.controller.wheel_fractions(distance, bearing)
-        if self.config.action_type == "continuous":
-            return np.array([left, right], np.float32)
-        k = self.config.discrete_k
-        levels = np.rint((np.array([left, right]) + 1.0) * k).astype(int)
-        return int(levels[0] * self.config.wheel_speed_levels + levels[1])
+        return wheel_fractions_to_action(self.config, left, right)

@@ -13,7 +13,7 @@ import csv
 import io
 from pathlib import Path
 
-from pz_activetrack.demo import write_json_atomic
+from pz_activetrack.atomic import write_json_atomic, write_text_atomic
 
 from .paper import CITATION, PAPER_TABLES
 from .runner import BASELINES, EVAL_SEED_START, evaluate
@@ -69,10 +69,8 @@ def to_markdown(rows: list[dict], episodes: int) -> str:
 def write_tables(rows: list[dict], out: Path, episodes: int) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "tables.json", {"episodes": episodes, "citation": CITATION, "rows": rows})
-    for name, text in (("tables.md", to_markdown(rows, episodes)), ("tables.csv", _csv(rows))):
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(out / name)
+    write_text_atomic(out / "tables.md", to_markdown(rows, episodes))
+    write_text_atomic(out / "tables.csv", _csv(rows))
 
 
 def _csv(rows: list[dict]) -> str:

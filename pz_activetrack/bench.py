@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
-    from .demo import write_json_atomic
+    from .atomic import write_json_atomic
     from .rendering import device_summary
 
     rows = []

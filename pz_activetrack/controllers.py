@@ -59,9 +59,13 @@ class PrivilegedTracker:
 
     def act(self, info: dict) -> np.ndarray | int:
         """Action for ``tracker_0`` from its info dict (continuous or nearest discrete)."""
-        left, right = self.wheel_fractions(info["distance_m"], info["bearing_rad"])
-        if self.config.action_type == "continuous":
-            return np.array([left, right], np.float32)
-        k = self.config.discrete_k
-        levels = np.rint((np.array([left, right]) + 1.0) * k).astype(int)
-        return int(levels[0] * self.config.wheel_speed_levels + levels[1])
+        return wheel_fractions_to_action(self.config, *self.wheel_fractions(info["distance_m"], info["bearing_rad"]))
+
+
+def wheel_fractions_to_action(config: EnvConfig, left: float, right: float) -> np.ndarray | int:
+    """The tracker action for wheel speeds given as fractions of the limit: the Box
+    action itself, or the discrete action of the nearest speed levels."""
+    if config.action_type == "continuous":
+        return np.array([left, right], np.float32)
+    levels = np.rint((np.array([left, right]) + 1.0) * config.discrete_k).astype(int)
+    return int(levels[0] * config.wheel_speed_levels + levels[1])

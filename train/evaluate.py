@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     result = evaluate(args.run, args.episodes, args.seed_start, args.setup)
     if args.out:
-        from pz_activetrack.demo import write_json_atomic
+        from pz_activetrack.atomic import write_json_atomic
 
         write_json_atomic(args.out, result)
     print(json.dumps(result, indent=2))

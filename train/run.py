@@ -30,7 +30,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
-from pz_activetrack.demo import write_json_atomic
+from pz_activetrack.atomic import write_json_atomic, write_text_atomic
 
 from .config import TrainConfig
 from .envs import make_vec_env
@@ -180,9 +180,7 @@ def _truncate_episode_log(path: Path, episodes: int) -> None:
     if not path.exists():
         return
     lines = path.read_text().splitlines(keepends=True)
-    tmp = path.with_suffix(".csv.tmp")
-    tmp.write_text("".join(lines[: episodes + 1]))
-    tmp.replace(path)
+    write_text_atomic(path, "".join(lines[: episodes + 1]))
 
 
 def build_model(cfg: TrainConfig, venv, tensorboard_log: str | None) -> TrackerPPO:

@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--table-only", action="store_true", help="only rewrite trackers/README.md")
     args = p.parse_args(argv)
-    from pz_activetrack.demo import write_json_atomic
+    from pz_activetrack.atomic import write_json_atomic
 
     from .evaluate import evaluate
 

@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
 
-    from pz_activetrack.demo import write_json_atomic
+    from pz_activetrack.atomic import write_json_atomic, write_text_atomic
 
     from .evaluate import VALIDATION_SEED_START, evaluate
     from .run import train
@@ -87,8 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         chosen = choose(results)
         write_json_atomic(results_path, {"budget": budget, "val_episodes": args.val_episodes,
                                          "results": results, "chosen": chosen})
-        (args.out / ".results.md.tmp").write_text(to_markdown(results, chosen, budget))
-        (args.out / ".results.md.tmp").replace(args.out / "results.md")
+        write_text_atomic(args.out / "results.md", to_markdown(results, chosen, budget))
     print(to_markdown(results, choose(results), budget))
     return 0
 
