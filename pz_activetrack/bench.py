@@ -114,15 +114,15 @@ def main(argv: list[str] | None = None) -> int:
     from tqdm import tqdm
 
     from .atomic import write_json_atomic
-    from .rendering import device_summary
+    from .rendering import device_name
 
     rows = []
     for shader in tqdm(args.shaders, desc="benchmark", unit="shader"):
         rows.append(measure(shader, args.steps, args.warmup, args.rounds))
-    device = device_summary().splitlines()[0] if device_summary() else "unknown"
+    device = device_name()
     lines = [
         f"Machine: {platform.processor() or platform.machine()}, {platform.python_version()}, "
-        f"Vulkan device: {device.removeprefix('GPU: ')}",
+        f"Vulkan device: {device}",
         "",
         "| shader | SAPIEN floor (steps/s) | env step (steps/s) | env / floor (median of rounds) | reset (ms) |",
         "|---|---|---|---|---|",

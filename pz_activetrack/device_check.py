@@ -18,11 +18,10 @@ def check(render: bool = False) -> str:
     import numpy as np
     import sapien
 
-    from .rendering import device_summary, get_renderer
+    from .rendering import device_name, get_renderer
 
     get_renderer()
-    first = device_summary().splitlines()[0] if device_summary() else "unknown device"
-    description = f"SAPIEN {sapien.__version__} renders on {first.removeprefix('GPU: ')}"
+    description = f"SAPIEN {sapien.__version__} renders on {device_name()}"
     if not render:
         return description
     scene = sapien.Scene()

@@ -57,6 +57,12 @@ def device_summary() -> str:
     return (summary or buffer.getvalue()).strip()
 
 
+def device_name() -> str:
+    """The first Vulkan device SAPIEN lists, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"."""
+    lines = device_summary().splitlines()
+    return lines[0].removeprefix("GPU: ") if lines else "unknown device"
+
+
 def display_available() -> bool:
     """True when a window can be opened (an X11 or Wayland display is set)."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))

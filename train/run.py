@@ -16,11 +16,9 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import platform
 import random
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 
@@ -30,7 +28,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
-from pz_activetrack.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.atomic import atomic_output, write_json_atomic, write_text_atomic
 
 from .config import TrainConfig
 from .envs import make_vec_env
@@ -77,15 +75,8 @@ def git_commit() -> str:
 
 def save_model_atomic(model, path: Path) -> None:
     """``model.save`` to a temporary file in the same folder, then an atomic rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".zip")
-    os.close(fd)
-    try:
+    with atomic_output(path) as tmp:
         model.save(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 class TrainingMonitor(BaseCallback):
@@ -169,10 +160,8 @@ class TrainingMonitor(BaseCallback):
 
 
 def _save_vecnormalize_atomic(env: VecNormalize, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".vecnormalize.", suffix=".pkl")
-    os.close(fd)
-    env.save(tmp)
-    os.replace(tmp, path)
+    with atomic_output(path) as tmp:
+        env.save(tmp)
 
 
 def _truncate_episode_log(path: Path, episodes: int) -> None:
