@@ -20,6 +20,8 @@ def main(argv: list[str] | None = None) -> int:
     tables = sub.add_parser("tables", help="Tables II-VI (+ discrete on obstacles) with baselines")
     tables.add_argument("--trackers", type=Path, default=Path("trackers"), help="folder of shipped trackers")
     tables.add_argument("--tables", nargs="+", default=None, help="only these tables (e.g. II III)")
+    tables.add_argument("--resume", action="store_true",
+                        help="keep the rows already in OUT/tables.json made with the same episodes and seeds")
     for sp in (run, tables):
         sp.add_argument("--episodes", type=int, default=100)
         sp.add_argument("--processes", type=int, default=1)
@@ -42,11 +44,13 @@ def main(argv: list[str] | None = None) -> int:
             write_json_atomic(args.out, result)
         print(json.dumps(summary, indent=2))
         return 0
-    from .tables import build_tables, to_markdown, write_tables
+    from .tables import build_tables, git_commit, to_markdown
 
-    rows = build_tables(args.trackers, args.episodes, args.processes, seed_start, overrides, args.tables)
-    write_tables(rows, args.out or Path("results/tables"), args.episodes)
-    print(to_markdown(rows, args.episodes))
+    out = args.out or Path("results/tables")
+    rows = build_tables(args.trackers, args.episodes, args.processes, seed_start, overrides, args.tables, out,
+                        resume=args.resume)
+    print(to_markdown(rows, args.episodes, git_commit()))
+    print(f"written: {out}/tables.md, tables.csv, tables.json")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Run trackers against target setups on fixed seeds, in one or several processes.
+"""Run trackers against targets on fixed seeds, in one or several processes.
 
 A tracker is named by a spec:
 
@@ -8,17 +8,24 @@ A tracker is named by a spec:
 * ``"random"``, ``"privileged"`` or ``"passive"``: the baselines of :mod:`eval.baselines`,
   with ``action_type`` chosen by the caller.
 
-Episode ``i`` uses seed ``seed_start + i`` for the env and the tracker, whatever the
-number of processes: seeds are dealt out to workers and the results put back in seed
-order, so the aggregate does not depend on ``processes``. Workers are started with
-``spawn`` (a forked child of a process that already rendered would hang in Vulkan).
+The target is the setup's own scripted policy unless ``target`` names another
+(:mod:`eval.targets`: a scripted policy by name, ``module:Class``, or a saved model).
+
+Episode ``i`` uses seed ``seed_start + i`` for the env, the tracker and the target,
+whatever the number of processes: each worker builds its env once, episodes are dealt
+out one seed at a time and the results put back in seed order, so the aggregate does
+not depend on ``processes`` (tested). Workers are started with ``spawn`` (a forked child
+of a process that already rendered would hang in Vulkan).
 """
 
 from __future__ import annotations
 
 import json
 import multiprocessing
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .metrics import EpisodeRecorder, aggregate
 
@@ -32,7 +39,10 @@ def tracker_env_kwargs(spec: str, action_type: str = "discrete") -> tuple[dict, 
     if spec in BASELINES:
         return {"action_type": action_type}, 1
     config_path = _model_path(spec).parent / "config.json"
-    train = json.loads(config_path.read_text())["train"]
+    try:
+        train = json.loads(config_path.read_text())["train"]
+    except (json.JSONDecodeError, KeyError) as exc:
+        raise ValueError(f"{config_path} is not a training config (as written by python -m train): {exc}") from exc
     kwargs = {"action_type": train["action_type"], "reward": train["reward"], **train.get("env_overrides", {})}
     return kwargs, int(train.get("frame_stack", 1))
 
@@ -52,9 +62,15 @@ class _LearnedTracker:
     uses_info = False
 
     def __init__(self, spec: str) -> None:
+        from pz_activetrack.exceptions import CheckpointError
         from train.ppo import TrackerPPO
 
-        self.model = TrackerPPO.load(_model_path(spec), device="cpu")
+        path = _model_path(spec)
+        try:
+            self.model = TrackerPPO.load(path, device="cpu")
+        except Exception as exc:  # SB3 raises many kinds on a corrupt zip
+            raise CheckpointError(f"{path} is not a readable tracker checkpoint ({type(exc).__name__}: {exc}); "
+                                  "retrain it or restore it from trackers/") from exc
 
     def reset(self, seed=None) -> None:
         pass
@@ -78,47 +94,126 @@ def make_tracker(spec: str, env):
     return _LearnedTracker(spec)
 
 
-def run_episodes(tracker: str, setup: str, seeds: list[int], action_type: str = "discrete",
-                 env_overrides: dict | None = None) -> list[dict]:
-    """Per-episode metrics of ``tracker`` on ``setup``, one episode per seed."""
-    from train.envs import make_tracker_parallel_env
+@dataclass
+class Trace:
+    """Per-step record of one episode, for plots and videos (positions in metres, world frame)."""
 
-    kwargs, frame_stack = tracker_env_kwargs(tracker, action_type)
-    kwargs.update(env_overrides or {})
-    env = make_tracker_parallel_env(setup, kwargs, frame_stack)
-    policy = make_tracker(tracker, env)
-    max_cycles = env.unwrapped.config.max_cycles
-    episodes = []
-    for seed in seeds:
+    tracker_xy: list = field(default_factory=list)
+    target_xy: list = field(default_factory=list)
+    distance_m: list = field(default_factory=list)
+    distance_error_m: list = field(default_factory=list)
+    angle_error_rad: list = field(default_factory=list)
+    lost_step: int | None = None  # the step at which the target was lost, if it was
+
+    def record(self, env, info: dict) -> None:
+        world = env.unwrapped._world
+        self.tracker_xy.append(world.robots["tracker_0"].pose2d()[:2])
+        self.target_xy.append(world.robots["target_0"].pose2d()[:2])
+        self.distance_m.append(float(info["distance_m"]))
+        self.distance_error_m.append(float(info["distance_error"]))
+        self.angle_error_rad.append(float(info["angle_error"]))
+
+    def as_dict(self) -> dict:
+        return {k: (np.asarray(v).tolist() if isinstance(v, list) else v) for k, v in self.__dict__.items()}
+
+
+class EpisodeRunner:
+    """One env (tracker-only) with its tracker policy and target, reused across episodes."""
+
+    def __init__(self, tracker: str, setup: str, action_type: str = "discrete", env_overrides: dict | None = None,
+                 target: str | None = None, render_mode: str | None = None) -> None:
+        from train.envs import make_tracker_parallel_env
+
+        from .targets import make_target
+
+        kwargs, frame_stack = tracker_env_kwargs(tracker, action_type)
+        kwargs.update(env_overrides or {})
+        if render_mode is not None:
+            kwargs["render_mode"] = render_mode
+        self.env = make_tracker_parallel_env(setup, kwargs, frame_stack, target_policy=make_target(target))
+        self.policy = make_tracker(tracker, self.env)
+        self.max_cycles = self.env.unwrapped.config.max_cycles
+
+    def run(self, seed: int, trace: Trace | None = None, on_step=None) -> dict:
+        """Metrics of the episode of ``seed``; fills ``trace`` and calls
+        ``on_step(env, observation, info)`` after the reset and after every step, if given."""
+        env, policy = self.env, self.policy
         observations, infos = env.reset(seed=seed)
         policy.reset(seed)
         recorder = EpisodeRecorder()
+        if on_step is not None:
+            on_step(env, observations["tracker_0"], infos["tracker_0"])
         while env.agents:
             obs, info = observations["tracker_0"], infos["tracker_0"]
             action = policy.act(obs, info) if policy.uses_info else policy.act(obs)
             observations, rewards, terminations, _, infos = env.step({"tracker_0": action})
-            recorder.record(infos["tracker_0"], rewards["tracker_0"], terminations["tracker_0"])
-        episodes.append({"seed": seed, **recorder.metrics(max_cycles)})
-    env.close()
-    return episodes
+            info = infos["tracker_0"]
+            recorder.record(info, rewards["tracker_0"], terminations["tracker_0"])
+            if trace is not None:
+                trace.record(env, info)
+                if terminations["tracker_0"]:
+                    trace.lost_step = len(trace.distance_m)
+            if on_step is not None:
+                on_step(env, observations.get("tracker_0", obs), info)
+        return {"seed": seed, **recorder.metrics(self.max_cycles)}
+
+    def close(self) -> None:
+        self.env.close()
 
 
-def _worker(args) -> list[dict]:
-    return run_episodes(*args)
+def run_episodes(tracker: str, setup: str, seeds: list[int], action_type: str = "discrete",
+                 env_overrides: dict | None = None, target: str | None = None) -> list[dict]:
+    """Per-episode metrics of ``tracker`` on ``setup``, one episode per seed, in this process."""
+    runner = EpisodeRunner(tracker, setup, action_type, env_overrides, target)
+    try:
+        return [runner.run(seed) for seed in seeds]
+    finally:
+        runner.close()
+
+
+_WORKER: EpisodeRunner | None = None
+
+
+def _init_worker(args) -> None:
+    global _WORKER
+    _WORKER = EpisodeRunner(*args)
+
+
+def _run_one(seed: int) -> dict:
+    return _WORKER.run(seed)
 
 
 def evaluate(tracker: str, setup: str, episodes: int = 100, seed_start: int = EVAL_SEED_START,
              processes: int = 1, action_type: str = "discrete", env_overrides: dict | None = None,
-             progress: bool = False) -> dict:
+             target: str | None = None, progress: bool = False) -> dict:
     """Aggregate metrics (with 95 % CIs) and the per-episode list, independent of ``processes``."""
+    from tqdm import tqdm
+
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
     seeds = [seed_start + i for i in range(episodes)]
+    bar = tqdm(total=episodes, desc=f"{Path(tracker).name} on {setup}", unit="ep", disable=not progress,
+               leave=False)
     if processes <= 1:
-        per_episode = run_episodes(tracker, setup, seeds, action_type, env_overrides)
+        runner = EpisodeRunner(tracker, setup, action_type, env_overrides, target)
+        per_episode = []
+        try:
+            for seed in seeds:
+                per_episode.append(runner.run(seed))
+                bar.update()
+        finally:
+            runner.close()
     else:
-        chunks = [seeds[i::processes] for i in range(processes) if seeds[i::processes]]
         context = multiprocessing.get_context("spawn")
-        with context.Pool(len(chunks)) as pool:
-            parts = pool.map(_worker, [(tracker, setup, c, action_type, env_overrides) for c in chunks])
-        per_episode = sorted((e for part in parts for e in part), key=lambda e: e["seed"])
-    return {"tracker": tracker, "setup": setup, "seed_start": seed_start, **aggregate(per_episode),
-            "per_episode": per_episode}
+        args = (tracker, setup, action_type, env_overrides, target)
+        with context.Pool(min(processes, episodes), initializer=_init_worker, initargs=(args,)) as pool:
+            per_episode = []
+            for result in pool.imap_unordered(_run_one, seeds):
+                per_episode.append(result)
+                bar.update()
+        per_episode.sort(key=lambda e: e["seed"])
+    bar.close()
+    from .targets import target_label
+
+    return {"tracker": tracker, "setup": setup, "target": target_label(target), "seed_start": seed_start,
+            **aggregate(per_episode), "per_episode": per_episode}

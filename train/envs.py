@@ -62,9 +62,10 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
         return observations, np.asarray(rewards, np.float32), dones, infos
 
 
-def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1):
-    """The tracker-only ParallelEnv of a setup, with optional frame stacking."""
-    env = setups.make_env(setup, **env_kwargs)
+def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1, target_policy=None):
+    """The tracker-only ParallelEnv of a setup (its own target policy, or ``target_policy``),
+    with optional frame stacking."""
+    env = setups.make_env(setup, target_policy_override=target_policy, **env_kwargs)
     if frame_stack > 1:
         import supersuit as ss
 
