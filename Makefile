@@ -1,15 +1,18 @@
 # The two commands a newcomer runs (each sets up first):
-#   make demo   - one episode, scripted target vs privileged tracker: video + summary
+#   make demo   - the shipped trackers on setup 1: Tables II/III (5 episodes a row) + one video, ~4 min
 #   make test   - the test suite
 PY := .venv/bin/python
 
-.PHONY: setup demo test bench lint
+.PHONY: setup demo demo-env test bench lint
 
 setup:
 	bash scripts/setup.sh
 
 demo: setup
-	$(PY) -m pz_activetrack.demo --out demo_output
+	$(PY) -m eval demo --out demo_output
+
+demo-env: setup
+	$(PY) -m pz_activetrack.demo --out demo_output/env
 
 test:
 	PZ_TEST_TOOLS=1 bash scripts/setup.sh

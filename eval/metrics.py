@@ -52,13 +52,14 @@ def episode_metrics(distance_errors, angle_errors, rewards, lost: bool, max_cycl
     }
 
 
-def mean_ci95(values) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % confidence interval (nan for one value)."""
+def mean_ci95(values) -> tuple[float, float | None]:
+    """Mean and the half-width of its 95 % confidence interval (None for one value:
+    undefined, and written as JSON null)."""
     values = np.asarray(values, dtype=float)
     if values.size == 0:
         raise ValueError("no values to aggregate")
     if values.size == 1:
-        return float(values[0]), float("nan")
+        return float(values[0]), None
     return float(values.mean()), float(1.96 * values.std(ddof=1) / math.sqrt(values.size))
 
 

@@ -85,7 +85,7 @@ def build_tables(trackers_dir: Path, episodes: int = 100, processes: int = 1, se
 def _fmt(value, ci, digits: int) -> str:
     if value is None:
         return "-"
-    if ci is None or ci != ci:  # nan: a single episode
+    if ci is None:  # a single episode
         return f"{value:.{digits}f}"
     return f"{value:.{digits}f} ± {ci:.{digits}f}"
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from eval.metrics import EpisodeRecorder, aggregate, episode_metrics, mean_ci95
@@ -43,7 +41,7 @@ def test_aggregate_with_confidence_intervals():
     # two values 1000 and 500: sample std 353.55, 1.96 * 353.55 / sqrt(2) = 490
     assert table["steps_per_episode_ci95"] == pytest.approx(490.0, rel=1e-3)
     mean, ci = mean_ci95([4.0])
-    assert mean == 4.0 and math.isnan(ci)
+    assert mean == 4.0 and ci is None
     with pytest.raises(ValueError):
         mean_ci95([])
     with pytest.raises(ValueError, match="at least one step"):

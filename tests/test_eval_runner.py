@@ -61,3 +61,78 @@ def test_results_do_not_depend_on_the_number_of_processes():
 def test_unknown_tracker_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="neither a baseline"):
         evaluate(str(tmp_path / "nothing"), "setup1", episodes=1)
+
+
+def test_tables_are_written_after_every_row_and_resume(tiny_trackers, tmp_path, monkeypatch):
+    import eval.tables as tables
+
+    first = build_tables(tiny_trackers, episodes=1, env_overrides=SHORT, tables=["II"], out=tmp_path,
+                         progress=False)
+    saved = json.loads((tmp_path / "tables.json").read_text())
+    assert len(saved["rows"]) == 6 and saved["episodes"] == 1 and saved["env_overrides"] == SHORT
+
+    def no_more_evaluations(*args, **kwargs):
+        raise AssertionError("resume re-evaluated a finished row")
+
+    monkeypatch.setattr(tables, "evaluate", no_more_evaluations)
+    again = build_tables(tiny_trackers, episodes=1, env_overrides=SHORT, tables=["II"], out=tmp_path,
+                         resume=True, progress=False)
+    assert again == first
+    with pytest.raises(AssertionError, match="re-evaluated"):  # other settings: nothing is reused
+        build_tables(tiny_trackers, episodes=2, env_overrides=SHORT, tables=["II"], out=tmp_path, resume=True,
+                     progress=False)
+    with pytest.raises(ValueError, match="unknown tables"):
+        build_tables(tiny_trackers, tables=["VII"])
+
+
+def test_target_specs_swap_the_target(tmp_path):
+    from eval.targets import make_target, target_label
+    from scripted_targets import ConstantWheels, SwitchingWheels
+
+    assert make_target(None) is None and make_target("setup") is None
+    assert isinstance(make_target("switching"), SwitchingWheels)
+    assert isinstance(make_target("scripted_targets:ConstantWheels"), ConstantWheels)
+    assert target_label("scripted_targets:ConstantWheels") == "ConstantWheels"
+    with pytest.raises(ValueError, match="unknown target"):
+        make_target("nonsense")
+    with pytest.raises(ValueError, match="cannot import"):
+        make_target("scripted_targets:NoSuchPolicy")
+    # a target that stands still in setup 1's world: the privileged tracker closes in and stays
+    still = evaluate("privileged", "setup1", episodes=1, env_overrides={"max_cycles": 200},
+                     target="tests.still_target:StillTarget")
+    moving = evaluate("privileged", "setup1", episodes=1, env_overrides={"max_cycles": 200})
+    assert still["target"] == "StillTarget" and moving["target"] == "setup"
+    assert still["per_episode"][0]["distance_error_m"] != moving["per_episode"][0]["distance_error_m"]
+
+
+def test_demo_command_writes_tables_video_and_plots(tiny_trackers, tmp_path):
+    import imageio.v2 as imageio
+
+    from eval.__main__ import main
+
+    assert main(["demo", "--trackers", str(tiny_trackers), "--episodes", "1", "--max-cycles", "6",
+                 "--out", str(tmp_path)]) == 0
+    markdown = (tmp_path / "tables.md").read_text()
+    assert "Table II" in markdown and "Table III" in markdown and "Table IV" not in markdown
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1
+    frames = [f for f in imageio.get_reader(videos[0])]
+    steps = json.loads((tmp_path / "video.json").read_text())["steps"]
+    assert 1 <= steps <= 6
+    assert len(frames) == steps + 1 and frames[0].shape == (480, 800, 3)  # the reset frame + one per step
+    for suffix in ("_trajectory.png", "_errors.png"):
+        png = videos[0].with_name(videos[0].stem + suffix)
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_run_videos_of_the_worst_episodes(tmp_path):
+    from eval.__main__ import main
+
+    assert main(["run", "--tracker", "random", "--episodes", "3", "--max-cycles", "40", "--videos", "1",
+                 "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "result.json").read_text())
+    worst = min(result["per_episode"], key=lambda e: (e["steps"], -e["distance_error_m"]))
+    assert [m["seed"] for m in result["media"]] == [worst["seed"]]
+    assert result["media"][0]["steps"] == worst["steps"]  # the replay for the video is the same episode
+    with pytest.raises(SystemExit, match="need --out"):
+        main(["run", "--tracker", "random", "--episodes", "1", "--max-cycles", "5", "--videos", "1"])
