@@ -124,9 +124,10 @@ class EpisodeRunner:
                  target: str | None = None, render_mode: str | None = None) -> None:
         from train.envs import make_tracker_parallel_env
 
-        from .targets import make_target
+        from .targets import make_target, target_env_kwargs
 
         kwargs, frame_stack = tracker_env_kwargs(tracker, action_type)
+        kwargs.update(target_env_kwargs(target))
         kwargs.update(env_overrides or {})
         if render_mode is not None:
             kwargs["render_mode"] = render_mode

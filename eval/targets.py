@@ -8,13 +8,20 @@ A target is named by a string (so that evaluation workers can rebuild it):
 * ``"module:Class"``: any class following the policy protocol (``reset(seed)``,
   ``act(observation)``), constructed without arguments: bring your own;
 * a path to a saved SB3 ``model.zip`` (or a folder holding one): a learned target, run
-  with deterministic actions through :class:`pz_activetrack.policies.SB3Policy`.
+  with deterministic actions through :class:`pz_activetrack.policies.SB3Policy`; a
+  ``config.json`` beside it may name the env settings it needs (``"target_env"``, e.g.
+  its wheel-speed limit), which :func:`target_env_kwargs` returns;
+* ``"mix:A,B,..."``: one of the targets A, B, ... per episode, drawn uniformly from the
+  episode's seed (used to harden trackers against an adversary and the scripted setups).
 """
 
 from __future__ import annotations
 
 import importlib
+import json
 from pathlib import Path
+
+import numpy as np
 
 SCRIPTED = {
     "constant": ("scripted_targets", "ConstantWheels", {}),
@@ -27,6 +34,8 @@ def make_target(spec: str | None):
     """The policy for ``spec`` (see module docstring), or None for the setup's own."""
     if spec is None or spec == "setup":
         return None
+    if spec.startswith("mix:"):
+        return MixedTarget([make_target(part) for part in _mix_parts(spec)])
     if spec in SCRIPTED:
         module, name, kwargs = SCRIPTED[spec]
         return getattr(importlib.import_module(module), name)(**kwargs)
@@ -53,10 +62,61 @@ def make_target(spec: str | None):
     )
 
 
+class MixedTarget:
+    """One of several target policies per episode, chosen uniformly from the reset seed."""
+
+    def __init__(self, policies: list) -> None:
+        if not policies or any(p is None for p in policies):
+            raise ValueError("a mix needs at least one target, and 'setup' cannot be part of it")
+        self.policies = policies
+        self.current = policies[0]
+        self._rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.current = self.policies[int(self._rng.integers(len(self.policies)))]
+        self.current.reset(None if seed is None else int(self._rng.integers(2**31)))
+
+    def act(self, observation):
+        return self.current.act(observation)
+
+    def __repr__(self) -> str:
+        return f"MixedTarget({self.policies!r})"
+
+
+def _mix_parts(spec: str) -> list[str]:
+    parts = [p.strip() for p in spec[len("mix:"):].split(",") if p.strip()]
+    if not parts:
+        raise ValueError(f"target {spec!r}: a mix names its targets, e.g. 'mix:runs/adv/model.zip,constant'")
+    return parts
+
+
+def target_env_kwargs(spec: str | None) -> dict:
+    """Env settings a target needs (``"target_env"`` in a saved model's config.json), merged over a mix."""
+    if spec is None or spec == "setup" or spec in SCRIPTED:
+        return {}
+    if spec.startswith("mix:"):
+        merged: dict = {}
+        for part in _mix_parts(spec):
+            merged.update(target_env_kwargs(part))
+        return merged
+    path = Path(spec)
+    config = (path if path.is_dir() else path.parent) / "config.json"
+    if path.exists() and config.is_file():
+        try:
+            return dict(json.loads(config.read_text()).get("target_env", {}))
+        except (json.JSONDecodeError, AttributeError) as exc:
+            raise ValueError(f"{config} is not a readable config ({exc})") from exc
+    return {}
+
+
 def target_label(spec: str | None) -> str:
     """A short name for tables: 'setup', the scripted name, the class or the model's folder."""
     if spec is None or spec == "setup" or spec in SCRIPTED:
         return spec or "setup"
+    if spec.startswith("mix:"):
+        return "mix(" + ",".join(target_label(p) for p in _mix_parts(spec)) + ")"
     if ":" in spec and not Path(spec).exists():
         return spec.partition(":")[2]
     path = Path(spec)

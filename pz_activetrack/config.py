@@ -248,6 +248,36 @@ class WorldConfig:
 
 
 @dataclass(frozen=True)
+class TargetRewardConfig:
+    """Shaping of the target's reward (ours; the paper's target is scripted).
+
+    The target's reward is ``target_reward_scale * r_tracker`` (zero-sum at -1) plus the
+    terms below, all zero by default, so the default game is exactly zero-sum. For a
+    learned adversary, AD-VAT's *partial* zero-sum idea (Zhong et al., ICLR 2019: the game
+    is zero-sum only near the tracker, far away the target is penalised) keeps it
+    honest; see :func:`pz_activetrack.rewards.target_reward` and
+    ``train/adversary.py`` for the values used there.
+    """
+
+    # paid to the target at the step the tracker loses it, if the target is within
+    # near_distance_m then (an escape by distance alone earns nothing)
+    lost_bonus: float = 0.0
+    # per step and per metre that the target is farther than near_distance_m from the tracker
+    far_penalty_per_m: float = 0.0
+    near_distance_m: float = 0.6  # 3 x the paper's safe distance
+    # per step and per metre that the target is farther than region_radius_m from its start
+    region_penalty_per_m: float = 0.0
+    region_radius_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("lost_bonus", "far_penalty_per_m", "region_penalty_per_m"):
+            value = getattr(self, name)
+            _require(isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                     f"TargetRewardConfig.{name} must be a finite number >= 0, got {value!r}")
+        _positive(self, "near_distance_m", "region_radius_m")
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """Everything that defines an episode of the tracking task."""
 
@@ -266,6 +296,12 @@ class EnvConfig:
     max_cycles: int = 1000  # [paper] 1000 steps per episode
     # The target's reward is target_reward_scale * tracker reward: -1 is zero-sum.
     target_reward_scale: float = -1.0
+    target_reward: TargetRewardConfig = field(default_factory=TargetRewardConfig)  # shaping, zero by default
+    # The target's wheel speeds are limited to this fraction of the e-puck's limit: its
+    # action space is Box(-f, f). 1 = an e-puck like the tracker; learned adversaries use
+    # 0.6, the scripted targets' top speed (scripted_targets.DEFAULT_SPEED_RANGE), so they
+    # cannot simply outrun the tracker.
+    target_max_wheel_fraction: float = 1.0
     # Lost-target rule: the episode ends when fewer than lost_min_pixels pixels of the
     # target are visible in the tracker's camera for lost_patience_steps consecutive
     # steps. At 64 x 64 the target covers ~700 px at 0.2 m and drops under 8 px beyond
@@ -297,6 +333,10 @@ class EnvConfig:
                 f"EnvConfig.{name} must be an int >= 1, got {value!r}",
             )
         _positive(self, "safe_distance_m", "hint_margin_distance_m", "hint_margin_angle_rad")
+        _require(
+            isinstance(self.target_max_wheel_fraction, (int, float)) and 0 < self.target_max_wheel_fraction <= 1,
+            f"EnvConfig.target_max_wheel_fraction must be in (0, 1], got {self.target_max_wheel_fraction!r}",
+        )
         for name in ("hint_goal_reward", "hint_move_reward", "hint_penalty", "target_reward_scale"):
             value = getattr(self, name)
             _require(
@@ -307,7 +347,8 @@ class EnvConfig:
             self.render_mode is None or self.render_mode in RENDER_MODES,
             f"EnvConfig.render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}",
         )
-        for name, cls in (("epuck", EpuckSpec), ("camera", CameraConfig), ("world", WorldConfig)):
+        for name, cls in (("epuck", EpuckSpec), ("camera", CameraConfig), ("world", WorldConfig),
+                          ("target_reward", TargetRewardConfig)):
             _require(
                 isinstance(getattr(self, name), cls),
                 f"EnvConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}",
@@ -329,7 +370,8 @@ class EnvConfig:
         base = config if config is not None else cls()
         if not isinstance(base, cls):
             raise TypeError(f"config must be an EnvConfig, got {type(base).__name__}")
-        nested = {"epuck": EpuckSpec, "camera": CameraConfig, "world": WorldConfig}
+        nested = {"epuck": EpuckSpec, "camera": CameraConfig, "world": WorldConfig,
+                  "target_reward": TargetRewardConfig}
         _check_names(cls, kwargs)
         updates: dict[str, Any] = {}
         for name, value in kwargs.items():

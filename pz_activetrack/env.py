@@ -22,7 +22,8 @@ sub-steps of 16 ms).
   [-6.28, +6.28] rad/s. Non-integers, booleans and out-of-range indices are rejected.
 * ``tracker_0``, ``action_type="continuous"``: ``Box(-1, 1, (2,), float32)``: (left,
   right) wheel speeds as a fraction of 6.28 rad/s.
-* ``target_0``: ``Box(-1, 1, (2,), float32)``, as the continuous tracker.
+* ``target_0``: ``Box(-f, f, (2,), float32)``, as the continuous tracker, with
+  ``f = target_max_wheel_fraction`` (default 1; 0.6 for learned adversaries).
 
 Box actions must have shape (2,) and be finite. Values outside [-1, 1] are **rejected**
 (``InvalidActionError``) unless ``clip_actions=True``, which clips them instead.
@@ -57,8 +58,11 @@ turned into a reward term by ``reward`` (:mod:`pz_activetrack.rewards`) and summ
 * ``"td"`` (default, the paper's proposal): ``r_x = e_x(t-1) - e_x(t)``.
 
 The tracker receives ``r``; the target receives ``target_reward_scale * r`` (default
--1: zero-sum). ``infos[agent]`` holds, for both agents, ``reward_distance`` and
-``reward_angle`` (the tracker's ``r_d``, ``r_a``, which sum to its reward),
+-1: zero-sum) plus the shaping of ``target_reward`` (``TargetRewardConfig``: a bonus
+when the target is lost nearby, penalties for distance and for leaving its start
+region; all zero by default, see ``pz_activetrack.rewards.target_reward``).
+``infos[agent]`` holds, for both agents, ``reward_distance`` and ``reward_angle`` (the
+tracker's ``r_d``, ``r_a``, which sum to its reward),
 ``distance_m``, ``bearing_rad`` (signed, + = target to the left), ``distance_error``
 (m), ``angle_error`` (rad), ``target_pixels`` (visible target pixels in the tracker's
 camera), ``lost_steps`` and ``step``. The paper's per-episode min-max normalisation of
@@ -97,11 +101,14 @@ tracker's view inset; ``"human"`` opens SAPIEN's viewer (needs a display).
 
 ## Version history
 
-* v0: initial release (SAPIEN 3.0, PettingZoo 1.27).
+* v0: initial release (SAPIEN 3.0, PettingZoo 1.27). Later additions keep v0's defaults
+  (same episodes for the same seed): ``target_max_wheel_fraction`` and the target's
+  reward shaping ``target_reward`` (both neutral by default).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -112,7 +119,7 @@ from . import observations as target_obs_layout
 from .config import EnvConfig
 from .exceptions import EpisodeStateError, InvalidActionError
 from .rendering import display_available
-from .rewards import tracking_reward
+from .rewards import target_reward, tracking_reward
 from .tracking_error import angle_error_rad, distance_error_m
 from .world import TARGET, TRACKER, TrackingWorld
 
@@ -150,7 +157,10 @@ class ActiveTrackingEnv(ParallelEnv):
             if self.config.action_type == "discrete"
             else spaces.Box(-1.0, 1.0, (2,), np.float32)
         )
-        self._action_spaces = {TRACKER: tracker_action, TARGET: spaces.Box(-1.0, 1.0, (2,), np.float32)}
+        target_limit = float(self.config.target_max_wheel_fraction)
+        self._action_spaces = {TRACKER: tracker_action,
+                               TARGET: spaces.Box(-target_limit, target_limit, (2,), np.float32)}
+        self._target_start_xy = (0.0, 0.0)
         self._world = TrackingWorld(self.config)
         self._rng: np.random.Generator | None = None
         self._viewer = None
@@ -183,6 +193,7 @@ class ActiveTrackingEnv(ParallelEnv):
         self._phase = "running"
         image, pixels = self._world.tracker_view()
         geometry = self._world.evaluate()
+        self._target_start_xy = self._world.robots[TARGET].pose2d()[:2]
         self._errors = self._tracking_errors(geometry)
         observations = {TRACKER: image, TARGET: self._target_observation(geometry)}
         info = self._info(geometry, pixels, 0.0, 0.0)
@@ -213,7 +224,7 @@ class ActiveTrackingEnv(ParallelEnv):
         lost = self._lost_steps >= self.config.lost_patience_steps
         out_of_time = self._step >= self.config.max_cycles
         tracker_reward = float(terms.total)
-        rewards = {TRACKER: tracker_reward, TARGET: float(self.config.target_reward_scale * tracker_reward)}
+        rewards = {TRACKER: tracker_reward, TARGET: self._target_reward(tracker_reward, lost, geometry)}
         observations = {TRACKER: image, TARGET: target_obs}
         info = self._info(geometry, pixels, terms.distance, terms.angle)
         agents = self.agents
@@ -233,6 +244,12 @@ class ActiveTrackingEnv(ParallelEnv):
             distance_error_m(geometry.distance_m, self.config.safe_distance_m),
             angle_error_rad(geometry.bearing_rad),
         )
+
+    def _target_reward(self, tracker_reward: float, lost: bool, geometry) -> float:
+        x, y = self._world.robots[TARGET].pose2d()[:2]
+        offset = math.hypot(x - self._target_start_xy[0], y - self._target_start_xy[1])
+        return target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward, lost,
+                             geometry.distance_m, offset)
 
     def _info(self, geometry, pixels: int, reward_distance: float, reward_angle: float) -> dict:
         return {
@@ -313,13 +330,14 @@ class ActiveTrackingEnv(ParallelEnv):
             )
         if not np.isfinite(value).all():
             raise InvalidActionError(f"action for {agent} contains NaN or inf: {value.tolist()}")
-        if np.abs(value).max() > 1.0 + _BOX_TOLERANCE and not self.config.clip_actions:
+        high = float(self._action_spaces[agent].high[0])
+        if np.abs(value).max() > high + _BOX_TOLERANCE and not self.config.clip_actions:
             raise InvalidActionError(
-                f"action for {agent} = {value.tolist()} is outside Box(-1, 1): actions are wheel "
-                "speeds as a fraction of the 6.28 rad/s limit; clip them with np.clip(a, -1, 1) "
+                f"action for {agent} = {value.tolist()} is outside Box({-high:g}, {high:g}): actions are wheel "
+                f"speeds as a fraction of the 6.28 rad/s limit; clip them with np.clip(a, {-high:g}, {high:g}) "
                 "or create the env with clip_actions=True"
             )
-        value = np.clip(value, -1.0, 1.0)
+        value = np.clip(value, -high, high)
         return float(value[0]), float(value[1])
 
     # ------------------------------------------------------------------ rendering

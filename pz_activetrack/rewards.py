@@ -11,6 +11,9 @@ the angular error in radians):
   margin for both);
 * ``"td"`` (Eq. 6, the paper's proposal): ``r = e(t-1) - e(t)``.
 
+The target's reward (:func:`target_reward`, ours) is ``target_reward_scale * r`` (zero-sum
+by default) plus the optional shaping of :class:`pz_activetrack.config.TargetRewardConfig`.
+
 ``e(t-1)`` at the first step of an episode is the error at reset. The paper min-max
 normalises the negative and TD rewards per episode *in the learner*; the environment
 returns the raw values above (see the training package).
@@ -20,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .config import EnvConfig
+from .config import EnvConfig, TargetRewardConfig
 
 
 @dataclass(frozen=True)
@@ -82,3 +85,22 @@ def tracking_reward(config: EnvConfig, distance_error_m: float, angle_error_rad:
         angle=error_reward(config.reward, angle_error_rad, previous_angle_error_rad,
                            config.hint_margin_angle_rad, hint),
     )
+
+
+def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: float, lost: bool, distance_m: float,
+                  offset_from_start_m: float) -> float:
+    """The target's reward for one step (ours, AD-VAT's partial zero-sum idea)::
+
+        scale * r_tracker                                         (zero-sum at scale = -1)
+        + lost_bonus            if the tracker lost the target this step and d <= near
+        - far_penalty_per_m    * max(0, d - near)                 (no hiding by distance)
+        - region_penalty_per_m * max(0, |p - p_start| - radius)  (no running away)
+
+    with ``d`` the tracker-target distance (m) and ``p`` the target's position (m).
+    """
+    reward = scale * tracker_reward
+    if lost and distance_m <= shaping.near_distance_m:
+        reward += shaping.lost_bonus
+    reward -= shaping.far_penalty_per_m * max(0.0, distance_m - shaping.near_distance_m)
+    reward -= shaping.region_penalty_per_m * max(0.0, offset_from_start_m - shaping.region_radius_m)
+    return float(reward)

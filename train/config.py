@@ -54,6 +54,13 @@ class TrainConfig:
     torch_threads: int = 1
     checkpoint_every_steps: int = 5000
     env_overrides: dict[str, Any] = field(default_factory=dict)  # EnvConfig fields
+    # The target instead of the setup's scripted one (an eval.targets spec: a scripted
+    # name, "module:Class", a saved model, or "mix:A,B,..." drawing one per episode),
+    # e.g. a learned adversary mixed with the scripted setups (train/adversary.py).
+    target: str | None = None
+    # A tracker model.zip whose weights start this run (fine-tuning, e.g. hardening a
+    # shipped tracker); same action type and network required.
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
         from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES

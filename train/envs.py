@@ -74,7 +74,7 @@ def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1
 
 
 def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
-                 frame_stack: int = 1):
+                 frame_stack: int = 1, target: str | None = None):
     """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring)."""
     import supersuit as ss
 
@@ -86,7 +86,10 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
             "Vulkan renderer: the workers would hang. Build multi-process vector envs before any env of "
             "this process is reset (e.g. in a fresh process), or use n_cpus=1."
         )
-    env = make_tracker_parallel_env(setup, env_kwargs, frame_stack)
+    from eval.targets import make_target, target_env_kwargs
+
+    env_kwargs = {**env_kwargs, **target_env_kwargs(target)}
+    env = make_tracker_parallel_env(setup, env_kwargs, frame_stack, target_policy=make_target(target))
     assert env.possible_agents == [TRACKER]
     vec = ss.pettingzoo_env_to_vec_env_v1(env)
     sb3 = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=n_cpus, base_class="stable_baselines3")

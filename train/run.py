@@ -185,6 +185,20 @@ def build_model(cfg: TrainConfig, venv, tensorboard_log: str | None) -> TrackerP
     )
 
 
+def _load_weights(model: TrackerPPO, path: str) -> None:
+    """Start from the policy weights of a saved tracker (same action space and network)."""
+    from pz_activetrack.exceptions import CheckpointError
+
+    try:
+        source = TrackerPPO.load(path, device=model.device)
+    except Exception as exc:  # a missing or corrupt zip raises many kinds
+        raise CheckpointError(f"init_from={path!r} is not a readable tracker checkpoint ({exc})") from exc
+    if source.action_space != model.action_space:
+        raise CheckpointError(f"init_from={path!r} has action space {source.action_space}, this run "
+                              f"{model.action_space}: use a tracker of the same action type")
+    model.policy.load_state_dict(source.policy.state_dict())
+
+
 def write_config(cfg: TrainConfig, out: Path, extra: dict | None = None) -> None:
     from pz_activetrack.config import EnvConfig
     from pz_activetrack.setups import env_kwargs
@@ -224,7 +238,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     if cfg.torch_threads:
         th.set_num_threads(cfg.torch_threads)
     seed_everything(cfg.seed)
-    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), cfg.n_envs, cfg.n_cpus, cfg.seed, cfg.frame_stack)
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), cfg.n_envs, cfg.n_cpus, cfg.seed, cfg.frame_stack, cfg.target)
     if cfg.vecnormalize:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg.gamma)
     episodes_done = 0
@@ -238,6 +252,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     else:
         write_config(cfg, out)
         model = build_model(cfg, venv, tensorboard_log=None)
+        if cfg.init_from:
+            _load_weights(model, cfg.init_from)
     model.set_logger(configure(str(out / "tb"), ["tensorboard", "csv"]))
     monitor = TrainingMonitor(cfg, out, episodes_done=episodes_done, progress=progress)
     budget = cfg.timesteps if cfg.timesteps else cfg.episodes * cfg.world_max_cycles()

@@ -1,0 +1,253 @@
+"""Learned adversarial targets and trackers hardened against them (AD-VAT style).
+
+    python -m train.adversary --tracker trackers/setup1_discrete_td --rounds 2 --out runs/adversary
+
+Alternating rounds, each saved under ``OUT/round_<r>/``:
+
+1. ``target/``: a target policy (SB3 PPO, MLP on the target's 15-vector observation)
+   trained against the *frozen* current tracker, which the agent wrapper drives
+   (``PolicyAgentWrapper(env, "tracker_0", SB3Policy(tracker))`` -> SuperSuit -> SB3,
+   the same pipeline as the trackers'). Round 1 starts from scratch, later rounds go on
+   from the previous target.
+2. ``tracker/``: the tracker fine-tuned (``TrainConfig.init_from``) against a mix of
+   that frozen target and the scripted setup-1 and setup-2 targets
+   (``TrainConfig.target = "mix:..."``: one drawn per episode), so that it resists the
+   adversary without forgetting the paper's setups.
+
+The target's game (:class:`AdversaryConfig`, env settings in ``target_env``):
+
+* **Same speed limit as the scripted targets**: its actions are wheel speeds in
+  ``Box(-0.6, 0.6)`` (``EnvConfig.target_max_wheel_fraction``), the scripted targets'
+  top speed; an e-puck at full speed could never be caught by one of its own kind.
+* **Zero-sum** with the tracker: ``-r_tracker`` each step (the tracker's own reward,
+  the paper's TD reward for the TD trackers) ...
+* ... made *partially* zero-sum, after AD-VAT (Zhong et al., "AD-VAT: An Asymmetric
+  Dueling mechanism for learning Visual Active Tracking", ICLR 2019), whose target is
+  penalised outside the tracker's observable range so that it learns to exploit the
+  tracker rather than to run away: here a bonus ``lost_bonus`` when the tracker loses
+  it while it is within ``near_distance_m`` (0.6 m, three safe distances: a loss by
+  turning, reversing or dodging, not by distance), a penalty per metre beyond that
+  distance, and one per metre beyond 1 m from its start (no running off across the
+  arena). The TD reward alone sums to ``e(T) - e(0)`` over an episode, too weak a
+  signal to make the target break the tracking; the bonus is what the adversary is for.
+
+Every round's ``config.json`` records the adversary settings, the env settings, the
+tracker it played against and the package versions and commit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from scripted_targets import DEFAULT_SPEED_RANGE
+
+from .config import TrainConfig
+
+
+@dataclass
+class AdversaryConfig:
+    tracker: str = "trackers/setup1_discrete_td"  # the tracker of round 1 (a run/shipped folder)
+    rounds: int = 2
+    setup: str = "setup1"  # the world the duel is played in (empty arena)
+    target_timesteps: int = 40_000  # per round
+    tracker_timesteps: int = 30_000  # per round (the shipped trackers had 30k in all)
+    seed: int = 0
+    # the target's game (see module docstring)
+    target_max_wheel_fraction: float = DEFAULT_SPEED_RANGE[1]  # the scripted targets' top speed
+    lost_bonus: float = 1.0
+    far_penalty_per_m: float = 0.01
+    near_distance_m: float = 0.6
+    region_penalty_per_m: float = 0.01
+    region_radius_m: float = 1.0
+    # the target's PPO (SB3 defaults except n_steps = one episode, like the trackers')
+    target_gamma: float = 0.99
+    target_lr: float = 3e-4
+    target_n_steps: int = 1000
+    target_batch_size: int = 100  # divides n_steps (SB3 warns otherwise)
+    target_n_epochs: int = 10
+    target_ent_coef: float = 0.0
+    # the scripted targets mixed with the adversary when hardening the tracker
+    scripted_mix: tuple[str, ...] = ("constant", "switching")
+    torch_threads: int = 1
+    checkpoint_every_steps: int = 5000
+    device: str = "auto"
+
+    def __post_init__(self) -> None:
+        if self.rounds < 1 or self.target_timesteps < 1 or self.tracker_timesteps < 0:
+            raise ValueError("rounds and target_timesteps must be >= 1, tracker_timesteps >= 0")
+        self.scripted_mix = tuple(self.scripted_mix)
+
+    def target_env(self) -> dict[str, Any]:
+        """EnvConfig settings of the duel (the target's speed limit and reward shaping)."""
+        return {
+            "target_max_wheel_fraction": self.target_max_wheel_fraction,
+            "target_reward": {"lost_bonus": self.lost_bonus, "far_penalty_per_m": self.far_penalty_per_m,
+                              "near_distance_m": self.near_distance_m,
+                              "region_penalty_per_m": self.region_penalty_per_m,
+                              "region_radius_m": self.region_radius_m},
+        }
+
+
+@dataclass
+class _TargetBudget:  # what train.run.TrainingMonitor reads
+    timesteps: int
+    checkpoint_every_steps: int
+    episodes: int = 1
+    extra: dict = field(default_factory=dict)
+
+
+def _tracker_config(tracker: str) -> dict:
+    path = Path(tracker)
+    config = (path if path.is_dir() else path.parent) / "config.json"
+    if not config.is_file():
+        raise FileNotFoundError(f"tracker {tracker!r} has no config.json (a folder from python -m train or "
+                                "trackers/<name>)")
+    return json.loads(config.read_text())["train"]
+
+
+def _model(tracker: str) -> Path:
+    path = Path(tracker)
+    return path / "model.zip" if path.is_dir() else path
+
+
+def make_target_vec_env(cfg: AdversaryConfig, tracker: str, seed: int):
+    """The target-only SB3 vector env: the frozen ``tracker`` drives ``tracker_0``."""
+    import supersuit as ss
+
+    from pz_activetrack import setups
+    from pz_activetrack.policies import SB3Policy
+    from pz_activetrack.world import TARGET, TRACKER
+    from pz_activetrack.wrappers import PolicyAgentWrapper
+
+    from .envs import SeededSB3VecEnv
+
+    train = _tracker_config(tracker)
+    if int(train.get("frame_stack", 1)) > 1:
+        raise ValueError("adversary training supports trackers without frame stacking")
+    kwargs = {"action_type": train["action_type"], "reward": train["reward"], **train.get("env_overrides", {}),
+              **cfg.target_env()}
+    env = setups.make_parallel_env(cfg.setup, **kwargs)
+    policy = SB3Policy(_model(tracker), device="cpu", observation_space=env.observation_space(TRACKER),
+                       action_space=env.action_space(TRACKER))
+    env = PolicyAgentWrapper(env, TRACKER, policy)
+    assert env.possible_agents == [TARGET]
+    vec = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=1,
+                                base_class="stable_baselines3")
+    return SeededSB3VecEnv(vec.venv, seed=seed)
+
+
+def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path | None = None,
+                 seed: int = 0, progress: bool = True) -> Path:
+    """Train a target against the frozen ``tracker``; returns ``OUT/model.zip``."""
+    import torch as th
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+
+    from .run import TrainingMonitor, git_commit, package_versions, resolve_device, save_model_atomic, seed_everything
+
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.torch_threads:
+        th.set_num_threads(cfg.torch_threads)
+    seed_everything(seed)
+    venv = make_target_vec_env(cfg, tracker, seed)
+    device = resolve_device(cfg.device)
+    if init_from is not None:
+        model = PPO.load(init_from, env=venv, device=device)
+    else:
+        model = PPO("MlpPolicy", venv, learning_rate=cfg.target_lr, n_steps=cfg.target_n_steps,
+                    batch_size=cfg.target_batch_size, n_epochs=cfg.target_n_epochs, gamma=cfg.target_gamma,
+                    ent_coef=cfg.target_ent_coef, device=device, seed=None, verbose=0)
+    config = {"adversary": dataclasses.asdict(cfg), "role": "target", "tracker": str(tracker),
+              "init_from": str(init_from) if init_from else None, "seed": seed, "target_env": cfg.target_env(),
+              "setup": cfg.setup, "versions": package_versions(), "git_commit": git_commit()}
+    from pz_activetrack.atomic import write_json_atomic
+
+    write_json_atomic(out / "config.json", config)
+    model.set_logger(configure(str(out / "tb"), ["tensorboard", "csv"]))
+    monitor = TrainingMonitor(_TargetBudget(cfg.target_timesteps, cfg.checkpoint_every_steps), out,
+                              progress=progress)
+    model.learn(total_timesteps=cfg.target_timesteps, callback=monitor, reset_num_timesteps=True)
+    save_model_atomic(model, out / "model.zip")
+    venv.close()
+    try:
+        from .plots import plot_learning_curve
+
+        plot_learning_curve(out / "episodes.csv", out / "learning_curve.png", title=f"target vs {Path(tracker).name}")
+    except ImportError:
+        pass
+    return out / "model.zip"
+
+
+def harden_tracker(cfg: AdversaryConfig, tracker: str, target_model: Path, out: Path, seed: int = 0,
+                   progress: bool = True) -> Path:
+    """Fine-tune ``tracker`` against the mix of ``target_model`` and the scripted targets."""
+    from .run import train
+
+    base = _tracker_config(tracker)
+    mix = "mix:" + ",".join([str(target_model), *cfg.scripted_mix])
+    overrides = {**base.get("env_overrides", {}), "target_max_wheel_fraction": cfg.target_max_wheel_fraction}
+    tcfg = TrainConfig.from_dict({**base, "setup": cfg.setup, "timesteps": cfg.tracker_timesteps, "seed": seed,
+                                  "env_overrides": overrides, "target": mix, "init_from": str(_model(tracker)),
+                                  "torch_threads": cfg.torch_threads, "device": cfg.device,
+                                  "checkpoint_every_steps": cfg.checkpoint_every_steps})
+    return train(tcfg, out, progress=progress)
+
+
+def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> dict:
+    """All rounds; returns {"rounds": [{"target": ..., "tracker": ...}, ...]} (also OUT/rounds.json)."""
+    from pz_activetrack.atomic import write_json_atomic
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "adversary_config.json", dataclasses.asdict(cfg))
+    tracker, target, rounds = cfg.tracker, None, []
+    for r in range(1, cfg.rounds + 1):
+        folder = out / f"round_{r}"
+        if (folder / "target" / "model.zip").exists() and (folder / "tracker" / "model.zip").exists():
+            target, tracker = folder / "target" / "model.zip", str(folder / "tracker")  # finished earlier: resume
+        else:
+            for part in ("target", "tracker"):  # an interrupted round starts over
+                shutil.rmtree(folder / part, ignore_errors=True)
+            target = train_target(cfg, tracker, folder / "target", init_from=target, seed=cfg.seed + 1000 * r,
+                                  progress=progress)
+            if cfg.tracker_timesteps:
+                harden_tracker(cfg, tracker, target, folder / "tracker", seed=cfg.seed + 1000 * r + 1,
+                               progress=progress)
+                tracker = str(folder / "tracker")
+        rounds.append({"round": r, "target": str(target), "tracker": tracker})
+        write_json_atomic(out / "rounds.json", {"rounds": rounds})
+    return {"rounds": rounds}
+
+
+def main(argv: list[str] | None = None) -> int:
+    d = AdversaryConfig()
+    p = argparse.ArgumentParser(prog="python -m train.adversary",
+                                description="Alternating rounds: train an adversarial target against a frozen "
+                                            "tracker, then harden the tracker against it (see module docstring).")
+    p.add_argument("--tracker", default=d.tracker, help="tracker of round 1 (trackers/NAME or a run folder)")
+    p.add_argument("--rounds", type=int, default=d.rounds)
+    p.add_argument("--target-timesteps", type=int, default=d.target_timesteps, help="per round")
+    p.add_argument("--tracker-timesteps", type=int, default=d.tracker_timesteps, help="per round (0: no hardening)")
+    p.add_argument("--lost-bonus", type=float, default=d.lost_bonus)
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--device", default=d.device)
+    p.add_argument("--out", type=Path, default=Path("runs/adversary"))
+    p.add_argument("--no-progress", action="store_true")
+    a = p.parse_args(argv)
+    cfg = AdversaryConfig(tracker=a.tracker, rounds=a.rounds, target_timesteps=a.target_timesteps,
+                          tracker_timesteps=a.tracker_timesteps, lost_bonus=a.lost_bonus, seed=a.seed,
+                          device=a.device)
+    result = run_rounds(cfg, a.out, progress=not a.no_progress)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
