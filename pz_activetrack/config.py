@@ -259,6 +259,11 @@ class TargetRewardConfig:
     ``train/adversary.py`` for the values used there.
     """
 
+    # The reward the zero-sum term is taken from: "tracker" = the tracker's own reward
+    # (the paper's, e.g. TD); "negative" = the negative-error reward -(e_d + e_a) of the
+    # same step (dense: the target earns the tracker's current errors, as in AD-VAT,
+    # whatever reward the tracker was trained with).
+    zero_sum_with: str = "tracker"
     # paid to the target at the step the tracker loses it, if the target is within
     # near_distance_m then (an escape by distance alone earns nothing)
     lost_bonus: float = 0.0
@@ -275,6 +280,7 @@ class TargetRewardConfig:
             _require(isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
                      f"TargetRewardConfig.{name} must be a finite number >= 0, got {value!r}")
         _positive(self, "near_distance_m", "region_radius_m")
+        _choice(self, "zero_sum_with", ("tracker", "negative"))
 
 
 @dataclass(frozen=True)

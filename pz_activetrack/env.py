@@ -248,8 +248,8 @@ class ActiveTrackingEnv(ParallelEnv):
     def _target_reward(self, tracker_reward: float, lost: bool, geometry) -> float:
         x, y = self._world.robots[TARGET].pose2d()[:2]
         offset = math.hypot(x - self._target_start_xy[0], y - self._target_start_xy[1])
-        return target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward, lost,
-                             geometry.distance_m, offset)
+        return target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
+                             *self._errors, lost, geometry.distance_m, offset)
 
     def _info(self, geometry, pixels: int, reward_distance: float, reward_angle: float) -> dict:
         return {

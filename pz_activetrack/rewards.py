@@ -87,18 +87,20 @@ def tracking_reward(config: EnvConfig, distance_error_m: float, angle_error_rad:
     )
 
 
-def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: float, lost: bool, distance_m: float,
-                  offset_from_start_m: float) -> float:
+def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: float, distance_error_m: float,
+                  angle_error_rad: float, lost: bool, distance_m: float, offset_from_start_m: float) -> float:
     """The target's reward for one step (ours, AD-VAT's partial zero-sum idea)::
 
-        scale * r_tracker                                         (zero-sum at scale = -1)
+        scale * r                                                 (zero-sum at scale = -1)
         + lost_bonus            if the tracker lost the target this step and d <= near
         - far_penalty_per_m    * max(0, d - near)                 (no hiding by distance)
         - region_penalty_per_m * max(0, |p - p_start| - radius)  (no running away)
 
-    with ``d`` the tracker-target distance (m) and ``p`` the target's position (m).
+    with ``r`` the tracker's reward, or ``-(e_d + e_a)`` when ``zero_sum_with ==
+    "negative"``, ``d`` the tracker-target distance (m) and ``p`` the target's position (m).
     """
-    reward = scale * tracker_reward
+    zero_sum = tracker_reward if shaping.zero_sum_with == "tracker" else -(distance_error_m + angle_error_rad)
+    reward = scale * zero_sum
     if lost and distance_m <= shaping.near_distance_m:
         reward += shaping.lost_bonus
     reward -= shaping.far_penalty_per_m * max(0.0, distance_m - shaping.near_distance_m)

@@ -19,8 +19,11 @@ The target's game (:class:`AdversaryConfig`, env settings in ``target_env``):
 * **Same speed limit as the scripted targets**: its actions are wheel speeds in
   ``Box(-0.6, 0.6)`` (``EnvConfig.target_max_wheel_fraction``), the scripted targets'
   top speed; an e-puck at full speed could never be caught by one of its own kind.
-* **Zero-sum** with the tracker: ``-r_tracker`` each step (the tracker's own reward,
-  the paper's TD reward for the TD trackers) ...
+* **Zero-sum** with the tracker: each step the target earns what a negative-error
+  tracker loses, ``e_d + e_a`` (``zero_sum_with="negative"``). The TD reward the TD
+  trackers learn from sums to ``e(T) - e(0)`` over an episode: zero-sum with it
+  (``zero_sum_with="tracker"``) gave a signal too weak to learn from (in 16 episodes
+  the target never once broke the tracking, see the README) ...
 * ... made *partially* zero-sum, after AD-VAT (Zhong et al., "AD-VAT: An Asymmetric
   Dueling mechanism for learning Visual Active Tracking", ICLR 2019), whose target is
   penalised outside the tracker's observable range so that it learns to exploit the
@@ -28,8 +31,7 @@ The target's game (:class:`AdversaryConfig`, env settings in ``target_env``):
   it while it is within ``near_distance_m`` (0.6 m, three safe distances: a loss by
   turning, reversing or dodging, not by distance), a penalty per metre beyond that
   distance, and one per metre beyond 1 m from its start (no running off across the
-  arena). The TD reward alone sums to ``e(T) - e(0)`` over an episode, too weak a
-  signal to make the target break the tracking; the bonus is what the adversary is for.
+  arena).
 
 Every round's ``config.json`` records the adversary settings, the env settings, the
 tracker it played against and the package versions and commit.
@@ -61,6 +63,7 @@ class AdversaryConfig:
     seed: int = 0
     # the target's game (see module docstring)
     target_max_wheel_fraction: float = DEFAULT_SPEED_RANGE[1]  # the scripted targets' top speed
+    zero_sum_with: str = "negative"  # dense: the target earns the tracker's errors e_d + e_a
     lost_bonus: float = 1.0
     far_penalty_per_m: float = 0.01
     near_distance_m: float = 0.6
@@ -88,7 +91,8 @@ class AdversaryConfig:
         """EnvConfig settings of the duel (the target's speed limit and reward shaping)."""
         return {
             "target_max_wheel_fraction": self.target_max_wheel_fraction,
-            "target_reward": {"lost_bonus": self.lost_bonus, "far_penalty_per_m": self.far_penalty_per_m,
+            "target_reward": {"zero_sum_with": self.zero_sum_with, "lost_bonus": self.lost_bonus,
+                              "far_penalty_per_m": self.far_penalty_per_m,
                               "near_distance_m": self.near_distance_m,
                               "region_penalty_per_m": self.region_penalty_per_m,
                               "region_radius_m": self.region_radius_m},
