@@ -4,6 +4,7 @@
     python -m eval run --tracker trackers/setup1_discrete_td --setup setup2 --videos 2 --out results/td_setup2
     python -m eval run --tracker passive --setup obstacles --target runs/adversary/model.zip
     python -m eval tables --episodes 100 --processes 2 --out results/tables
+    python -m eval matrix --trackers trackers/setup1_discrete_td passive --targets setup1 setup2 targets/adversary
     python -m eval demo          # shipped setup-1 trackers, a few episodes, table + video (~5 min)
 """
 
@@ -49,6 +50,16 @@ def build_parser() -> argparse.ArgumentParser:
     tables.add_argument("--resume", action="store_true",
                         help="keep the rows already in OUT/tables.json made with the same episodes and seeds")
     _common(tables, 100, Path("results/tables"))
+    matrix = sub.add_parser("matrix", help="every tracker against every target (scripted setups, learned targets)")
+    matrix.add_argument("--trackers", nargs="+", required=True, help="tracker specs (folders, baselines)")
+    matrix.add_argument("--targets", nargs="+", default=["setup1", "setup2", "obstacles"],
+                        help="columns: setup names, or target specs (e.g. a model.zip) played in --target-setup")
+    matrix.add_argument("--target-setup", default="setup1", choices=SETUP_CHOICES,
+                        help="world for the non-setup targets")
+    matrix.add_argument("--baseline-action-type", default="discrete", choices=["discrete", "continuous"])
+    matrix.add_argument("--reuse", type=Path, nargs="*", default=[],
+                        help="tables.json / matrix.json files whose cells (same episodes and seeds) are reused")
+    _common(matrix, 100, Path("results/matrix"))
     demo = sub.add_parser("demo", help="shipped setup-1 trackers on setup 1: Tables II/III and one video")
     demo.add_argument("--trackers", type=Path, default=Path("trackers"), help="folder of shipped trackers")
     demo.add_argument("--video-tracker", default="setup1_discrete_td", help="which shipped tracker to film")
@@ -66,6 +77,15 @@ def main(argv: list[str] | None = None) -> int:
     overrides = {"max_cycles": args.max_cycles} if args.max_cycles else None
     if args.command == "run":
         return _run(args, seed_start, overrides)
+    if args.command == "matrix":
+        from .matrix import build_matrix
+        from .matrix import to_markdown as matrix_markdown
+
+        cells = build_matrix(args.trackers, args.targets, args.episodes, args.processes, seed_start,
+                             args.target_setup, args.baseline_action_type, overrides, args.reuse, args.out)
+        print(matrix_markdown(cells, args.episodes))
+        print(f"written: {args.out}/matrix.md, matrix.csv, matrix.json")
+        return 0
     from .tables import build_tables, git_commit, to_markdown
 
     if args.command == "tables":

@@ -175,9 +175,10 @@ def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path 
 
     write_json_atomic(out / "config.json", config)
     model.set_logger(configure(str(out / "tb"), ["tensorboard", "csv"]))
-    monitor = TrainingMonitor(_TargetBudget(cfg.target_timesteps, cfg.checkpoint_every_steps), out,
-                              progress=progress)
-    model.learn(total_timesteps=cfg.target_timesteps, callback=monitor, reset_num_timesteps=True)
+    monitor = TrainingMonitor(_TargetBudget(model.num_timesteps + cfg.target_timesteps, cfg.checkpoint_every_steps),
+                              out, progress=progress)
+    # a target going on from the previous round keeps counting its steps
+    model.learn(total_timesteps=cfg.target_timesteps, callback=monitor, reset_num_timesteps=init_from is None)
     save_model_atomic(model, out / "model.zip")
     venv.close()
     try:

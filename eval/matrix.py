@@ -1,0 +1,122 @@
+"""Evaluation matrix: every tracker against every target, with the tables' metrics.
+
+Rows are trackers (:mod:`eval.runner` specs: shipped or run folders, baselines), columns
+are targets: a setup name (``setup1``, ``setup2``, ``obstacles``: the setup's world and
+scripted target) or any other :mod:`eval.targets` spec (e.g. a learned adversary's
+``model.zip``), played in the world of ``target_setup`` (setup 1's empty arena by
+default). Each cell is ``episodes`` fixed-seed episodes, as in the tables. Cells already
+computed with the same tracker, action type, setup, target, episodes and seeds can be
+taken from earlier results (``reuse``: ``tables.json`` or ``matrix.json`` files), so the
+matrix does not redo the tables' 100-episode runs.
+
+Written to ``OUT/matrix.md``, ``OUT/matrix.csv`` and ``OUT/matrix.json`` after every cell,
+atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from pz_activetrack.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.setups import SETUPS
+
+from .runner import BASELINES, EVAL_SEED_START, evaluate, tracker_env_kwargs
+from .targets import target_label
+
+COLUMNS = ["tracker", "action_type", "target", "setup", "episodes", "steps_per_episode", "steps_per_episode_ci95",
+           "distance_error_m", "distance_error_m_ci95", "angle_error_rad", "lost_rate", "success_rate"]
+
+
+def _column(target: str, target_setup: str) -> tuple[str, str | None]:
+    """(setup, target spec or None for the setup's own) of a column."""
+    return (target, None) if target in SETUPS else (target_setup, target)
+
+
+def _key(tracker: str, action_type: str, setup: str, target: str | None, episodes: int, seed_start: int):
+    name = tracker if tracker in BASELINES else Path(tracker).name
+    return (name, action_type, setup, target_label(target), episodes, seed_start)
+
+
+def _cached(reuse: list[Path]) -> dict:
+    cells = {}
+    for path in reuse:
+        data = json.loads(Path(path).read_text())
+        for r in data.get("rows", data.get("cells", [])):
+            if r.get("tracker") is None:
+                continue
+            key = _key(r["tracker"], r["action_type"], r["setup"], None if r.get("target", "setup") == "setup"
+                       else r["target"], int(r["episodes"]), int(r.get("seed_start", data.get("seed_start", -1))))
+            cells[key] = r
+    return cells
+
+
+def build_matrix(trackers: list[str], targets: list[str], episodes: int = 100, processes: int = 1,
+                 seed_start: int = EVAL_SEED_START, target_setup: str = "setup1",
+                 baseline_action_type: str = "discrete", env_overrides: dict | None = None,
+                 reuse: list[Path] | None = None, out: Path | None = None, progress: bool = True) -> list[dict]:
+    from tqdm import tqdm
+
+    cache = _cached(reuse or []) if not env_overrides else {}
+    cells = []
+    jobs = [(t, c) for t in trackers for c in targets]
+    for tracker, column in tqdm(jobs, desc="matrix", unit="cell", disable=not progress):
+        setup, target = _column(column, target_setup)
+        action_type = (baseline_action_type if tracker in BASELINES
+                       else tracker_env_kwargs(tracker)[0]["action_type"])
+        key = _key(tracker, action_type, setup, target, episodes, seed_start)
+        if key in cache:
+            result, reused = cache[key], True
+        else:
+            result = evaluate(tracker, setup, episodes, seed_start, processes, action_type, env_overrides, target,
+                              progress=progress)
+            reused = False
+        cells.append({
+            "tracker": tracker if tracker in BASELINES else Path(tracker).name, "tracker_spec": tracker,
+            "action_type": action_type, "column": column, "target": target_label(target), "setup": setup,
+            "reused": reused, **{k: result[k] for k in COLUMNS if k in result and k not in ("tracker", "target",
+                                                                                         "setup", "action_type")},
+        })
+        if out is not None:
+            write_matrix(cells, out, episodes, seed_start)
+    return cells
+
+
+def to_markdown(cells: list[dict], episodes: int) -> str:
+    columns = list(dict.fromkeys(c["column"] for c in cells))
+    rows = list(dict.fromkeys((c["tracker"], c["action_type"]) for c in cells))
+    names = {c["column"]: (c["column"] if c["column"] in SETUPS else f"{c['target']} (in {c['setup']})")
+             for c in cells}
+    out = [f"Steps per episode (max 1000) / mean distance error (m) / lost rate; {episodes} fixed-seed episodes "
+           "per cell, mean ± 95 % CI.", "",
+           "| tracker | " + " | ".join(names[c] for c in columns) + " |",
+           "|---|" + "---|" * len(columns)]
+    for tracker, action_type in rows:
+        line = [f"{tracker} ({action_type})" if tracker in BASELINES else tracker]
+        for column in columns:
+            cell = next((c for c in cells if (c["tracker"], c["action_type"], c["column"]) ==
+                         (tracker, action_type, column)), None)
+            if cell is None:
+                line.append("-")
+                continue
+            ci = cell.get("steps_per_episode_ci95")
+            steps = f"{cell['steps_per_episode']:.0f}" + (f" ± {ci:.0f}" if ci is not None else "")
+            line.append(f"{steps} / {cell['distance_error_m']:.3f} / {cell['lost_rate']:.2f}")
+        out.append("| " + " | ".join(line) + " |")
+    return "\n".join(out) + "\n"
+
+
+def write_matrix(cells: list[dict], out: Path, episodes: int, seed_start: int) -> None:
+    from .tables import git_commit
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "matrix.json", {"episodes": episodes, "seed_start": seed_start, "commit": git_commit(),
+                                            "cells": cells})
+    write_text_atomic(out / "matrix.md", to_markdown(cells, episodes))
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=["column", "reused", *COLUMNS], extrasaction="ignore")
+    writer.writeheader()
+    writer.writerows(cells)
+    write_text_atomic(out / "matrix.csv", buffer.getvalue())
