@@ -264,8 +264,13 @@ class TargetRewardConfig:
     # same step (dense: the target earns the tracker's current errors, as in AD-VAT,
     # whatever reward the tracker was trained with).
     zero_sum_with: str = "tracker"
+    # paid by the target every step it is still tracked: with it, ending the episode (the
+    # tracker losing the target) pays off for the target, which a positive zero-sum
+    # stream alone (e_d + e_a >= 0) would never make worthwhile
+    tracked_step_penalty: float = 0.0
     # paid to the target at the step the tracker loses it, if the target is within
-    # near_distance_m then (an escape by distance alone earns nothing)
+    # near_distance_m then; lost farther away (an escape by distance), the target pays
+    # tracked_step_penalty for every step left instead: hiding by distance earns nothing
     lost_bonus: float = 0.0
     # per step and per metre that the target is farther than near_distance_m from the tracker
     far_penalty_per_m: float = 0.0
@@ -275,7 +280,7 @@ class TargetRewardConfig:
     region_radius_m: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("lost_bonus", "far_penalty_per_m", "region_penalty_per_m"):
+        for name in ("tracked_step_penalty", "lost_bonus", "far_penalty_per_m", "region_penalty_per_m"):
             value = getattr(self, name)
             _require(isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
                      f"TargetRewardConfig.{name} must be a finite number >= 0, got {value!r}")

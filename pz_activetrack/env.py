@@ -249,7 +249,8 @@ class ActiveTrackingEnv(ParallelEnv):
         x, y = self._world.robots[TARGET].pose2d()[:2]
         offset = math.hypot(x - self._target_start_xy[0], y - self._target_start_xy[1])
         return target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
-                             *self._errors, lost, geometry.distance_m, offset)
+                             *self._errors, lost, geometry.distance_m, offset,
+                             steps_left=self.config.max_cycles - self._step)
 
     def _info(self, geometry, pixels: int, reward_distance: float, reward_angle: float) -> dict:
         return {

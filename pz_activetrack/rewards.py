@@ -88,21 +88,27 @@ def tracking_reward(config: EnvConfig, distance_error_m: float, angle_error_rad:
 
 
 def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: float, distance_error_m: float,
-                  angle_error_rad: float, lost: bool, distance_m: float, offset_from_start_m: float) -> float:
+                  angle_error_rad: float, lost: bool, distance_m: float, offset_from_start_m: float,
+                  steps_left: int = 0) -> float:
     """The target's reward for one step (ours, AD-VAT's partial zero-sum idea)::
 
         scale * r                                                 (zero-sum at scale = -1)
-        + lost_bonus            if the tracker lost the target this step and d <= near
+        - tracked_step_penalty                                    (each step it is still tracked)
+        + lost_bonus                         if the tracker lost it this step and d <= near
+        - tracked_step_penalty * steps_left  if it lost it this step and d > near
         - far_penalty_per_m    * max(0, d - near)                 (no hiding by distance)
         - region_penalty_per_m * max(0, |p - p_start| - radius)  (no running away)
 
     with ``r`` the tracker's reward, or ``-(e_d + e_a)`` when ``zero_sum_with ==
-    "negative"``, ``d`` the tracker-target distance (m) and ``p`` the target's position (m).
+    "negative"``, ``d`` the tracker-target distance (m), ``p`` the target's position (m)
+    and ``steps_left`` the steps the episode would still have had (``max_cycles - t``).
     """
     zero_sum = tracker_reward if shaping.zero_sum_with == "tracker" else -(distance_error_m + angle_error_rad)
-    reward = scale * zero_sum
+    reward = scale * zero_sum - shaping.tracked_step_penalty
     if lost and distance_m <= shaping.near_distance_m:
         reward += shaping.lost_bonus
+    elif lost:
+        reward -= shaping.tracked_step_penalty * steps_left
     reward -= shaping.far_penalty_per_m * max(0.0, distance_m - shaping.near_distance_m)
     reward -= shaping.region_penalty_per_m * max(0.0, offset_from_start_m - shaping.region_radius_m)
     return float(reward)

@@ -12,7 +12,8 @@ import pz_activetrack
 from pz_activetrack.config import TargetRewardConfig
 from pz_activetrack.rewards import target_reward
 
-SHAPED = TargetRewardConfig(zero_sum_with="negative", lost_bonus=1.0, far_penalty_per_m=0.01, near_distance_m=0.6,
+SHAPED = TargetRewardConfig(zero_sum_with="negative", tracked_step_penalty=0.0, lost_bonus=1.0,
+                            far_penalty_per_m=0.01, near_distance_m=0.6,
                             region_penalty_per_m=0.02, region_radius_m=1.0)
 
 
@@ -27,6 +28,12 @@ def test_target_reward_by_hand():
     assert target_reward(SHAPED, -1.0, 0.3, 0.05, 0.1, True, 1.6, 0.5) == pytest.approx(0.15 - 0.01 * 1.0)
     # 1.5 m from its start: 0.5 m beyond the region
     assert target_reward(SHAPED, -1.0, 0.3, 0.05, 0.1, False, 0.25, 1.5) == pytest.approx(0.15 - 0.02 * 0.5)
+    # each tracked step costs the target; a loss by distance costs it every step left
+    taxed = TargetRewardConfig(zero_sum_with="negative", tracked_step_penalty=0.5, lost_bonus=1.0)
+    assert target_reward(taxed, -1.0, 0.0, 0.05, 0.1, False, 0.25, 0.0, steps_left=600) == pytest.approx(-0.35)
+    assert target_reward(taxed, -1.0, 0.0, 0.05, 0.1, True, 0.25, 0.0, steps_left=600) == pytest.approx(0.65)
+    assert target_reward(taxed, -1.0, 0.0, 0.05, 0.1, True, 0.9, 0.0, steps_left=600) == pytest.approx(
+        0.15 - 0.5 - 0.5 * 600)
     with pytest.raises(ValueError, match="zero_sum_with"):
         TargetRewardConfig(zero_sum_with="tracker_reward")
     with pytest.raises(ValueError, match="lost_bonus"):

@@ -23,15 +23,22 @@ The target's game (:class:`AdversaryConfig`, env settings in ``target_env``):
   tracker loses, ``e_d + e_a`` (``zero_sum_with="negative"``). The TD reward the TD
   trackers learn from sums to ``e(T) - e(0)`` over an episode: zero-sum with it
   (``zero_sum_with="tracker"``) gave a signal too weak to learn from (in 16 episodes
-  the target never once broke the tracking, see the README) ...
+  the target never once broke the tracking) ...
+* ... minus ``tracked_step_penalty`` = 0.5 per step it is still tracked. The errors
+  alone are a positive stream (``e_d + e_a`` ~ 0.015 per step against the shipped TD
+  tracker), so ending the episode would only cost the target income: with the
+  errors alone, 40 training episodes raised its errors by a third and never once made
+  the tracker lose it. With the penalty each tracked step costs ~0.5, and a loss at
+  step t saves ~0.5 (1000 - t) ...
 * ... made *partially* zero-sum, after AD-VAT (Zhong et al., "AD-VAT: An Asymmetric
   Dueling mechanism for learning Visual Active Tracking", ICLR 2019), whose target is
   penalised outside the tracker's observable range so that it learns to exploit the
   tracker rather than to run away: here a bonus ``lost_bonus`` when the tracker loses
   it while it is within ``near_distance_m`` (0.6 m, three safe distances: a loss by
-  turning, reversing or dodging, not by distance), a penalty per metre beyond that
-  distance, and one per metre beyond 1 m from its start (no running off across the
-  arena).
+  turning, reversing or dodging, not by distance); a loss farther away costs the
+  penalty of all the steps left, so hiding by distance earns nothing; 1 per metre and
+  step beyond that distance, and 1 per metre and step beyond 1 m from its start (no
+  running off across the arena).
 
 Every round's ``config.json`` records the adversary settings, the env settings, the
 tracker it played against and the package versions and commit.
@@ -58,16 +65,17 @@ class AdversaryConfig:
     tracker: str = "trackers/setup1_discrete_td"  # the tracker of round 1 (a run/shipped folder)
     rounds: int = 2
     setup: str = "setup1"  # the world the duel is played in (empty arena)
-    target_timesteps: int = 40_000  # per round
+    target_timesteps: int = 100_000  # per round (~5 min: no CNN to train, ~360 steps/s)
     tracker_timesteps: int = 30_000  # per round (the shipped trackers had 30k in all)
     seed: int = 0
     # the target's game (see module docstring)
     target_max_wheel_fraction: float = DEFAULT_SPEED_RANGE[1]  # the scripted targets' top speed
     zero_sum_with: str = "negative"  # dense: the target earns the tracker's errors e_d + e_a
+    tracked_step_penalty: float = 0.5  # per step still tracked: losing the tracker pays off
     lost_bonus: float = 1.0
-    far_penalty_per_m: float = 0.01
+    far_penalty_per_m: float = 1.0
     near_distance_m: float = 0.6
-    region_penalty_per_m: float = 0.01
+    region_penalty_per_m: float = 1.0
     region_radius_m: float = 1.0
     # the target's PPO (SB3 defaults except n_steps = one episode, like the trackers')
     target_gamma: float = 0.99
@@ -91,7 +99,8 @@ class AdversaryConfig:
         """EnvConfig settings of the duel (the target's speed limit and reward shaping)."""
         return {
             "target_max_wheel_fraction": self.target_max_wheel_fraction,
-            "target_reward": {"zero_sum_with": self.zero_sum_with, "lost_bonus": self.lost_bonus,
+            "target_reward": {"zero_sum_with": self.zero_sum_with, "tracked_step_penalty": self.tracked_step_penalty,
+                              "lost_bonus": self.lost_bonus,
                               "far_penalty_per_m": self.far_penalty_per_m,
                               "near_distance_m": self.near_distance_m,
                               "region_penalty_per_m": self.region_penalty_per_m,
