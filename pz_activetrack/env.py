@@ -168,7 +168,7 @@ class ActiveTrackingEnv(ParallelEnv):
         self._step = 0
         self._lost_steps = 0
         self._errors = (0.0, 0.0)
-        self._phase = "new"  # "new" (reset needed), "running", "ended"
+        self._phase = "new"  # "new" (reset needed), "running", "stepping" (between begin/finish), "ended"
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Space:
@@ -200,6 +200,14 @@ class ActiveTrackingEnv(ParallelEnv):
         return observations, {agent: dict(info) for agent in self.agents}
 
     def step(self, actions: dict[str, Any]):
+        self.begin_step(actions)
+        return self.finish_step()
+
+    # A step in two phases, so that a vector of envs can have all its cameras rendering
+    # at once (pz_activetrack.vector): begin_step moves the robots and asks for the
+    # camera frame; finish_step computes the rest while the frame renders, then reads it.
+    def begin_step(self, actions: dict[str, Any]) -> None:
+        """Validate ``actions``, advance the physics, start rendering the tracker's view."""
         if self._phase == "new":
             raise EpisodeStateError("step() called before reset(); call env.reset(seed=...) first")
         if self._phase == "ended":
@@ -207,12 +215,20 @@ class ActiveTrackingEnv(ParallelEnv):
                 "step() called after the episode ended (the target was lost or max_cycles "
                 "was reached); call env.reset() to start a new episode"
             )
+        if self._phase == "stepping":
+            raise EpisodeStateError("begin_step() called twice; call finish_step() first")
         wheel_speeds = self._wheel_speeds(actions)
         self._world.step(wheel_speeds)
         self._step += 1
-
-        # The renderer draws the camera frame while the rest of the step is computed.
+        self._phase = "stepping"
+        # The renderer draws the camera frame while finish_step computes the rest.
         self._world.request_view()
+
+    def finish_step(self):
+        """The rest of the step begun by :meth:`begin_step`; returns what ``step`` returns."""
+        if self._phase != "stepping":
+            raise EpisodeStateError("finish_step() called without begin_step()")
+        self._phase = "running"
         geometry = self._world.evaluate()
         errors = self._tracking_errors(geometry)
         terms = tracking_reward(self.config, errors[0], errors[1], *self._errors)

@@ -3,6 +3,11 @@
 SAPIEN compiles its shaders when the first renderer is made (3.5-7 s on lavapipe), and
 again whenever the last scene using a renderer has died. One renderer is therefore kept
 alive for the whole process and shared by every scene (:func:`get_renderer`).
+
+Device: SAPIEN picks the best Vulkan device by itself (an NVIDIA GPU through the NVIDIA
+Vulkan driver when there is one, else e.g. Mesa's lavapipe on the CPU), so the same code
+runs on both. ``PZ_ACTIVETRACK_RENDER_DEVICE`` names another one, in SAPIEN's aliases:
+``cuda:0``, ``cpu`` (a software device), ``pci:0000:01:00.0``.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import warnings
 from .exceptions import NoRenderingDeviceError
 
 _renderer = None
+RENDER_DEVICE_ENV = "PZ_ACTIVETRACK_RENDER_DEVICE"
 
 
 def get_renderer():
@@ -30,8 +36,15 @@ def get_renderer():
         with warnings.catch_warnings():
             # "Failed to find system libvulkan. Fallback to SAPIEN builtin libvulkan."
             warnings.simplefilter("ignore", UserWarning)
+            alias = os.environ.get(RENDER_DEVICE_ENV)
             try:
-                _renderer = sapien.render.SapienRenderer()
+                device = sapien.Device(alias) if alias else None
+            except RuntimeError as exc:
+                raise NoRenderingDeviceError(
+                    f"{RENDER_DEVICE_ENV}={alias!r}: {exc}; unset it to let SAPIEN choose, or name a device "
+                    "listed by python -m pz_activetrack.device_check") from exc
+            try:
+                _renderer = sapien.render.SapienRenderer(device=device)
             except RuntimeError as exc:
                 raise NoRenderingDeviceError(str(exc)) from exc
         # Read colour back as 8-bit RGBA: 4x fewer bytes than float32 and no conversion.

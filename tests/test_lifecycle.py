@@ -111,3 +111,14 @@ def test_no_vulkan_device_gives_an_error_naming_the_setup_command(tmp_path):
     check = subprocess.run([sys.executable, "-m", "pz_activetrack.device_check"],
                            capture_output=True, text=True, env=env, timeout=120)
     assert check.returncode == 1 and "bash scripts/setup.sh" in check.stderr
+
+
+def test_render_device_is_chosen_by_environment_variable():
+    from pz_activetrack.rendering import RENDER_DEVICE_ENV
+
+    unknown = subprocess.run([sys.executable, "-c", NO_VULKAN], capture_output=True, text=True, timeout=120,
+                             env={**os.environ, RENDER_DEVICE_ENV: "no-such-device"})
+    assert "RAISED:" in unknown.stdout and RENDER_DEVICE_ENV in unknown.stdout, unknown.stdout + unknown.stderr
+    cpu = subprocess.run([sys.executable, "-c", NO_VULKAN], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, RENDER_DEVICE_ENV: "cpu"})
+    assert cpu.returncode == 0 and "RAISED:" not in cpu.stdout, cpu.stdout + cpu.stderr

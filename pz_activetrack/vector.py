@@ -1,0 +1,99 @@
+"""Many tracker-only arenas in one process, stepped as one batch.
+
+    from pz_activetrack.vector import VectorTrackingEnv
+    venv = VectorTrackingEnv("setup1", num_envs=8, seed=0)
+    images, infos = venv.reset()                 # (8, 64, 64, 3) uint8
+    images, rewards, terminated, truncated, infos = venv.step(actions)   # actions: (8,) or (8, 2)
+
+Each arena is its own SAPIEN scene (an :class:`ActiveTrackingEnv`) with its own target
+policy; all scenes share the process's one renderer (:mod:`.rendering`). A batch step
+runs in two passes: first every arena advances its physics and asks for its camera
+frame (:meth:`ActiveTrackingEnv.begin_step`), then every arena computes rewards and
+sensing and reads its frame (:meth:`ActiveTrackingEnv.finish_step`), so that the
+renderer draws the frames of later arenas while Python finishes the earlier ones.
+Finished arenas reset themselves (Gymnasium's "next-step" autoreset is *not* used: the
+observation returned for a finished arena is the first of its next episode, and
+``infos[i]["final_observation"]`` holds the last one, as in SB3's ``VecEnv``).
+
+Arena ``i`` is seeded with ``seed + i`` at the first reset and its target policy as
+:class:`pz_activetrack.wrappers.PolicyAgentWrapper` seeds it, so arena ``i`` plays
+exactly the episodes of ``setups.make_env(setup).reset(seed=seed + i)`` (tested): the
+same results as the SuperSuit pipeline's copy ``i``.
+
+On a machine with an NVIDIA GPU, SAPIEN's renderer picks the NVIDIA Vulkan device by
+itself (or the one named by ``PZ_ACTIVETRACK_RENDER_DEVICE``, see :mod:`.rendering`);
+this class needs no change. See the README's performance section for what is measured
+and what remains for batched GPU rendering.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .world import TARGET, TRACKER
+from .wrappers import derived_seed
+
+
+class VectorTrackingEnv:
+    """``num_envs`` tracker-only arenas of one setup (see module docstring)."""
+
+    def __init__(self, setup: str = "setup1", num_envs: int = 8, seed: int | None = 0, target_policies=None,
+                 **env_kwargs: Any) -> None:
+        from . import setups
+
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        self.num_envs = num_envs
+        self.envs = [setups.make_parallel_env(setup, **env_kwargs) for _ in range(num_envs)]
+        if target_policies is None:
+            target_policies = [setups.target_policy(setup) for _ in range(num_envs)]
+        if len(target_policies) != num_envs:
+            raise ValueError(f"need {num_envs} target policies, got {len(target_policies)}")
+        self.target_policies = list(target_policies)
+        self.single_observation_space = self.envs[0].observation_space(TRACKER)
+        self.single_action_space = self.envs[0].action_space(TRACKER)
+        self._seed = seed
+        self._target_obs: list = [None] * num_envs
+        self._started = False
+
+    def _reset_one(self, i: int, seed: int | None) -> tuple[np.ndarray, dict]:
+        observations, infos = self.envs[i].reset(seed=seed)
+        self.target_policies[i].reset(derived_seed(seed, TARGET))
+        self._target_obs[i] = observations[TARGET]
+        return observations[TRACKER], infos[TRACKER]
+
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, list[dict]]:
+        """Reset every arena (arena ``i`` with ``seed + i``; ``seed`` defaults to the constructor's)."""
+        seed = self._seed if seed is None and not self._started else seed
+        self._started = True
+        pairs = [self._reset_one(i, None if seed is None else seed + i) for i in range(self.num_envs)]
+        return np.stack([p[0] for p in pairs]), [p[1] for p in pairs]
+
+    def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        """One step of every arena; finished arenas reset (module docstring)."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        if len(actions) != self.num_envs:
+            raise ValueError(f"need one action per arena ({self.num_envs}), got {len(actions)}")
+        for i, env in enumerate(self.envs):
+            env.begin_step({TRACKER: actions[i], TARGET: self.target_policies[i].act(self._target_obs[i])})
+        images, rewards = [], np.zeros(self.num_envs, np.float32)
+        terminated, truncated = np.zeros(self.num_envs, bool), np.zeros(self.num_envs, bool)
+        infos = []
+        for i, env in enumerate(self.envs):
+            obs, rew, term, trunc, info = env.finish_step()
+            self._target_obs[i] = obs[TARGET]
+            image, info = obs[TRACKER], dict(info[TRACKER])
+            rewards[i], terminated[i], truncated[i] = rew[TRACKER], term[TRACKER], trunc[TRACKER]
+            if terminated[i] or truncated[i]:
+                info["final_observation"], info["final_info"] = image, dict(info)
+                image, _ = self._reset_one(i, None)
+            images.append(image)
+            infos.append(info)
+        return np.stack(images), rewards, terminated, truncated, infos
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

@@ -1,0 +1,51 @@
+"""Many arenas in one process: the same episodes as separate envs, autoreset, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pz_activetrack import setups
+from pz_activetrack.vector import VectorTrackingEnv
+
+
+@pytest.mark.parametrize("setup", ["setup2", "obstacles"])
+def test_arenas_play_the_episodes_of_separate_envs(setup):
+    n, steps, seed = 3, 14, 7
+    kwargs = {"action_type": "continuous", "max_cycles": 6}
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, n, 2)).astype(np.float32)
+    venv = VectorTrackingEnv(setup, num_envs=n, seed=seed, **kwargs)
+    images, _ = venv.reset()
+    batched = [(images.copy(), None, None, None)]
+    for t in range(steps):
+        images, rewards, terminated, truncated, infos = venv.step(actions[t])
+        batched.append((images.copy(), rewards.copy(), terminated | truncated,
+                        [info.get("final_observation") for info in infos]))
+    venv.close()
+    for i in range(n):
+        env = setups.make_env(setup, **kwargs)
+        obs, _ = env.reset(seed=seed + i)
+        assert np.array_equal(obs["tracker_0"], batched[0][0][i])
+        for t in range(steps):
+            obs, rew, term, trunc, _ = env.step({"tracker_0": actions[t, i]})
+            done = term["tracker_0"] or trunc["tracker_0"]
+            assert rew["tracker_0"] == pytest.approx(batched[t + 1][1][i], abs=1e-6)
+            assert done == batched[t + 1][2][i]
+            if done:  # the vector env returned the next episode's first frame, and the last one aside
+                assert np.array_equal(obs["tracker_0"], batched[t + 1][3][i])
+                obs, _ = env.reset()
+            assert np.array_equal(obs["tracker_0"], batched[t + 1][0][i])
+        env.close()
+
+
+def test_vector_env_errors():
+    with pytest.raises(ValueError, match="num_envs"):
+        VectorTrackingEnv(num_envs=0)
+    venv = VectorTrackingEnv(num_envs=2, max_cycles=5)
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step([0, 0])
+    venv.reset()
+    with pytest.raises(ValueError, match="one action per arena"):
+        venv.step([0])
+    venv.close()
