@@ -1,26 +1,42 @@
-"""Environment throughput against the raw SAPIEN floor: ``python -m pz_activetrack.bench``.
+"""Throughput benchmark: ``python -m pz_activetrack.bench`` (``--help``; ``make bench``).
 
-For each camera shader, in one run:
+One run reports, side by side (each part in a fresh process, so that SuperSuit can fork
+its workers before SAPIEN's renderer exists and peak memory is per part):
 
-* **floor**: a bare SAPIEN loop on the same scene (arena, two e-pucks, tracker camera):
-  one physics step, ``update_render``, one 64 x 64 picture and the colour readback;
-* **env**: ``parallel_env().step`` with both agents acting (random actions), the
-  tracker camera rendered, rewards, infos and the target's IR sensing included, with
-  ``reset`` at episode ends.
+* **floor**: a bare SAPIEN loop on the env's own scene (arena, two e-pucks, tracker
+  camera): one physics step, ``update_render``, one 64 x 64 picture, colour readback;
+* **env**: ``parallel_env().step``, both agents acting (random actions), the camera
+  rendered, rewards, infos, the target's IR sensing and resets included; floor and env
+  are timed in alternating rounds in the same process and their ratio is the median
+  of the per-round ratios (the figure to quote: absolute rates drift on shared
+  machines); plus the mean ``reset`` cost;
+* **wrapper**: the tracker-only env (scripted target driven by ``PolicyAgentWrapper``);
+* **supersuit-1 / supersuit-2**: the training pipeline's SB3 vector env (SuperSuit
+  ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
+  2 envs in 2 processes, random actions, total env steps/s;
+* **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
+* **train-1 / train-2**: PPO training throughput with the paper's settings (updates
+  included) on 1 env in 1 process and 2 envs in 2 processes;
 
-Prints a Markdown table and writes it with the raw numbers as JSON (``--out``). Rates
-drift on shared machines; the ratio env/floor is the figure to quote.
+and each part's peak resident memory (MB, its process and its workers). Prints a
+Markdown table and writes it with the raw numbers as JSON (``--out``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
+import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-1", "arenas-2", "arenas-4", "arenas-8",
+         "train-1", "train-2")
 
 
 def floor_loop(shader: str):
@@ -44,21 +60,19 @@ def floor_loop(shader: str):
     return loop, world.close
 
 
-def env_loop(shader: str, action_type: str = "discrete"):
-    """A timed loop of ``parallel_env().step``, both agents acting, resets at episode end.
+def _action_pool(space, size: int = 1024, seed: int = 0) -> list:
+    rng = np.random.default_rng(seed)
+    n = getattr(space, "n", None)
+    return [int(rng.integers(n)) if n else rng.uniform(-1, 1, 2).astype(np.float32) for _ in range(size)]
 
-    Actions are pre-drawn; the tracker keeps the target in view with probability high
-    enough that resets are a small share (they are timed separately)."""
+
+def env_loop(shader: str, action_type: str = "discrete"):
+    """A timed loop of ``parallel_env().step``, both agents acting, resets at episode end."""
     import pz_activetrack
 
     env = pz_activetrack.parallel_env(camera={"shader": shader}, action_type=action_type)
-    rng = np.random.default_rng(0)
-    n_actions = getattr(env.action_space("tracker_0"), "n", None)
-    pool = [
-        {"tracker_0": int(rng.integers(n_actions)) if n_actions else rng.uniform(-1, 1, 2).astype(np.float32),
-         "target_0": rng.uniform(-0.5, 0.5, 2).astype(np.float32)}
-        for _ in range(1024)
-    ]
+    tracker = _action_pool(env.action_space("tracker_0"))
+    target = [a * 0.5 for a in _action_pool(env.action_space("target_0"), seed=1)]
     env.reset(seed=0)
 
     def loop(n: int) -> float:
@@ -66,7 +80,7 @@ def env_loop(shader: str, action_type: str = "discrete"):
         for i in range(n):
             if not env.agents:
                 env.reset()
-            env.step(pool[i % 1024])
+            env.step({"tracker_0": tracker[i % 1024], "target_0": target[i % 1024]})
         return time.perf_counter() - start
 
     def reset_ms(count: int = 200) -> float:
@@ -78,9 +92,8 @@ def env_loop(shader: str, action_type: str = "discrete"):
     return loop, reset_ms, env.close
 
 
-def measure(shader: str, steps: int, warmup: int, rounds: int) -> dict:
-    """Floor and env rates, measured in alternating rounds (the median of each), so that
-    drift in the machine's speed hits both alike."""
+def measure_shader(shader: str, steps: int, warmup: int, rounds: int) -> dict:
+    """Floor and env rates in alternating rounds (medians), and the reset cost."""
     floor, close_floor = floor_loop(shader)
     env, reset_ms, close_env = env_loop(shader)
     floor(warmup)
@@ -91,10 +104,9 @@ def measure(shader: str, steps: int, warmup: int, rounds: int) -> dict:
         floor_rates.append(per_round / floor(per_round))
         env_rates.append(per_round / env(per_round))
     result = {
-        "shader": shader,
         "floor_steps_per_s": float(np.median(floor_rates)),
-        "env_steps_per_s": float(np.median(env_rates)),
-        "ratio": float(np.median(np.array(env_rates) / np.array(floor_rates))),
+        "steps_per_s": float(np.median(env_rates)),
+        "ratio_to_floor": float(np.median(np.array(env_rates) / np.array(floor_rates))),
         "reset_ms": reset_ms(),
     }
     close_env()
@@ -102,37 +114,169 @@ def measure(shader: str, steps: int, warmup: int, rounds: int) -> dict:
     return result
 
 
+def _timed(step, steps: int, warmup: int, per_call: int = 1) -> float:
+    for _ in range(max(1, warmup // per_call)):
+        step()
+    calls = max(1, steps // per_call)
+    start = time.perf_counter()
+    for _ in range(calls):
+        step()
+    return calls * per_call / (time.perf_counter() - start)
+
+
+def measure_wrapper(steps: int, warmup: int) -> dict:
+    from . import setups
+
+    env = setups.make_env("setup1")
+    pool = _action_pool(env.action_space("tracker_0"))
+    env.reset(seed=0)
+    state = {"i": 0}
+
+    def step():
+        if not env.agents:
+            env.reset()
+        env.step({"tracker_0": pool[state["i"] % 1024]})
+        state["i"] += 1
+
+    rate = _timed(step, steps, warmup)
+    env.close()
+    return {"steps_per_s": rate}
+
+
+def measure_supersuit(n_envs: int, steps: int, warmup: int) -> dict:
+    from train.envs import make_vec_env
+
+    venv = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=n_envs, n_cpus=n_envs, seed=0)
+    venv.reset()
+    pool = _action_pool(venv.action_space)
+
+    def step():
+        venv.step(np.array([pool[np.random.randint(1024)] for _ in range(n_envs)]))
+
+    rate = _timed(step, steps, warmup, per_call=n_envs)
+    venv.close()
+    return {"steps_per_s": rate}
+
+
+def measure_arenas(num_envs: int, steps: int, warmup: int) -> dict:
+    from .vector import VectorTrackingEnv
+
+    venv = VectorTrackingEnv("setup1", num_envs=num_envs, seed=0)
+    venv.reset()
+    pool = _action_pool(venv.single_action_space)
+
+    def step():
+        venv.step([pool[np.random.randint(1024)] for _ in range(num_envs)])
+
+    rate = _timed(step, steps, warmup, per_call=num_envs)
+    venv.close()
+    return {"steps_per_s": rate}
+
+
+def measure_train(n_envs: int, steps: int) -> dict:
+    """PPO with the paper's settings (1000 env steps per rollout in all), updates included."""
+    import dataclasses
+
+    from train.config import TrainConfig
+    from train.envs import make_vec_env
+    from train.run import build_model, seed_everything
+
+    seed_everything(0)
+    cfg = dataclasses.replace(TrainConfig(), n_envs=n_envs, n_cpus=n_envs, n_steps=1000 // n_envs)
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), n_envs, n_envs, seed=0)
+    model = build_model(cfg, venv, None)
+    model.learn(1000)  # warm-up: one rollout and one update
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    rate = steps / (time.perf_counter() - start)
+    venv.close()
+    return {"steps_per_s": rate}
+
+
+def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int) -> dict:
+    """Measure one part in this process (see module docstring)."""
+    if part in ("minimal", "default"):
+        result = measure_shader(part, steps, warmup, rounds)
+    elif part == "wrapper":
+        result = measure_wrapper(steps, warmup)
+    elif part.startswith("supersuit-"):
+        result = measure_supersuit(int(part.split("-")[1]), steps, warmup)
+    elif part.startswith("arenas-"):
+        result = measure_arenas(int(part.split("-")[1]), steps, warmup)
+    elif part.startswith("train-"):
+        result = measure_train(int(part.split("-")[1]), train_steps)
+    else:
+        raise ValueError(f"unknown part {part!r}; choose from {PARTS}")
+    peak_kb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+               + resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
+    return {"part": part, **result, "peak_rss_mb": peak_kb / 1024}
+
+
+def _in_child(part: str, args) -> dict:
+    cmd = [sys.executable, "-m", "pz_activetrack.bench", "--child", part, "--steps", str(args.steps),
+           "--warmup", str(args.warmup), "--rounds", str(args.rounds), "--train-steps", str(args.train_steps)]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        return {"part": part, "error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "failed"}
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def to_markdown(rows: list[dict], device: str) -> str:
+    floor = next((r["floor_steps_per_s"] for r in rows if r["part"] == "minimal" and "error" not in r), None)
+    lines = [f"Machine: {platform.machine()}, {_cores()} cores, Python {platform.python_version()}, "
+             f"Vulkan device: {device}", "",
+             "| part | steps/s | / floor (minimal) | floor steps/s (same process) | reset (ms) | peak RSS (MB) |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['part']} | failed: {r['error']} | | | | |")
+            continue
+        ratio = r.get("ratio_to_floor") or (r["steps_per_s"] / floor if floor else None)
+        ratio_s = "" if ratio is None else f"{ratio:.2f}"
+        floor_s = f"{r['floor_steps_per_s']:.0f}" if "floor_steps_per_s" in r else ""
+        reset_s = f"{r['reset_ms']:.2f}" if "reset_ms" in r else ""
+        lines.append(f"| {r['part']} | {r['steps_per_s']:.0f} | {ratio_s} | {floor_s} | {reset_s} | "
+                     f"{r['peak_rss_mb']:.0f} |")
+    return "\n".join(lines)
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=5000, help="timed steps per measurement (default 5000)")
+    parser = argparse.ArgumentParser(prog="python -m pz_activetrack.bench", description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    parser.add_argument("--parts", nargs="+", default=list(PARTS), help=f"what to measure (default all: {PARTS})")
+    parser.add_argument("--steps", type=int, default=5000, help="timed env steps per part (default 5000)")
     parser.add_argument("--warmup", type=int, default=300, help="untimed warm-up steps (shader compile)")
     parser.add_argument("--rounds", type=int, default=10, help="alternating floor/env rounds (default 10)")
-    parser.add_argument("--shaders", nargs="+", default=["minimal", "default"], choices=["minimal", "default"])
+    parser.add_argument("--train-steps", type=int, default=3000, help="timed PPO env steps (default 3000)")
     parser.add_argument("--out", type=Path, default=None, help="write the results as JSON here")
+    parser.add_argument("--child", default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(run_part(args.child, args.steps, args.warmup, args.rounds, args.train_steps)))
+        return 0
+    unknown = sorted(set(args.parts) - set(PARTS))
+    if unknown:
+        parser.error(f"unknown parts {unknown}; choose from {PARTS}")
 
     from tqdm import tqdm
 
     from .atomic import write_json_atomic
     from .rendering import device_name
 
-    rows = []
-    for shader in tqdm(args.shaders, desc="benchmark", unit="shader"):
-        rows.append(measure(shader, args.steps, args.warmup, args.rounds))
+    rows = [_in_child(part, args) for part in tqdm(args.parts, desc="benchmark", unit="part")]
     device = device_name()
-    lines = [
-        f"Machine: {platform.processor() or platform.machine()}, {platform.python_version()}, "
-        f"Vulkan device: {device}",
-        "",
-        "| shader | SAPIEN floor (steps/s) | env step (steps/s) | env / floor (median of rounds) | reset (ms) |",
-        "|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(f"| {r['shader']} | {r['floor_steps_per_s']:.0f} | {r['env_steps_per_s']:.0f} | "
-                     f"{r['ratio']:.2f} | {r['reset_ms']:.2f} |")
-    print("\n".join(lines))
+    table = to_markdown(rows, device)
+    print(table)
     if args.out:
-        write_json_atomic(args.out, {"device": device, "steps": args.steps, "results": rows})
+        write_json_atomic(args.out, {"device": device, "machine": platform.machine(), "cores": _cores(),
+                                     "steps": args.steps, "train_steps": args.train_steps, "results": rows,
+                                     "markdown": table})
     return 0
 
 

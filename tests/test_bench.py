@@ -1,0 +1,22 @@
+"""The throughput benchmark runs each part in its own process and reports every figure."""
+
+from __future__ import annotations
+
+import json
+
+from pz_activetrack.bench import main
+
+
+def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["--parts", "minimal", "wrapper", "arenas-2", "--steps", "60", "--warmup", "20", "--rounds", "2",
+                 "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    rows = {r["part"]: r for r in data["results"]}
+    assert set(rows) == {"minimal", "wrapper", "arenas-2"} and not any("error" in r for r in rows.values())
+    shader = rows["minimal"]
+    assert shader["floor_steps_per_s"] > 0 and shader["steps_per_s"] > 0 and 0 < shader["ratio_to_floor"] < 5
+    assert shader["reset_ms"] > 0
+    assert all(100 < r["peak_rss_mb"] < 8000 for r in rows.values())
+    printed = capsys.readouterr().out
+    assert "| arenas-2 |" in printed and "Vulkan device" in printed
