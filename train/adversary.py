@@ -240,6 +240,22 @@ def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> 
     return {"rounds": rounds}
 
 
+def ship(rounds: dict, base_tracker: str, target_name: str, tracker_name: str | None, episodes: int = 100) -> None:
+    """Copy the last round's target to ``targets/TARGET_NAME`` and its hardened tracker to
+    ``trackers/TRACKER_NAME`` (through ``python -m train.ship``, which evaluates it)."""
+    from .ship import ROOT
+    from .ship import main as ship_tracker
+
+    last = rounds["rounds"][-1]
+    src, dst = Path(last["target"]).parent, ROOT / "targets" / target_name
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in ("model.zip", "config.json", "episodes.csv", "learning_curve.png"):
+        if (src / name).exists():
+            shutil.copyfile(src / name, dst / name)
+    if tracker_name and last["tracker"] != base_tracker:  # hardened in the rounds (tracker_timesteps > 0)
+        ship_tracker([last["tracker"], tracker_name, "--episodes", str(episodes)])
+
+
 def main(argv: list[str] | None = None) -> int:
     d = AdversaryConfig()
     p = argparse.ArgumentParser(prog="python -m train.adversary",
@@ -254,12 +270,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--device", default=d.device)
     p.add_argument("--out", type=Path, default=Path("runs/adversary"))
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--ship", nargs=2, metavar=("TARGET_NAME", "TRACKER_NAME"), default=None,
+                   help="afterwards, copy the last target to targets/TARGET_NAME and ship the last hardened tracker "
+                        "as trackers/TRACKER_NAME (evaluated on 100 setup-1 episodes)")
     a = p.parse_args(argv)
     cfg = AdversaryConfig(tracker=a.tracker, rounds=a.rounds, target_timesteps=a.target_timesteps,
                           tracker_timesteps=a.tracker_timesteps, lost_bonus=a.lost_bonus, seed=a.seed,
                           device=a.device)
     result = run_rounds(cfg, a.out, progress=not a.no_progress)
     print(json.dumps(result, indent=2))
+    if a.ship:
+        ship(result, cfg.tracker, *a.ship)
     return 0
 
 
