@@ -354,8 +354,8 @@ class ActiveTrackingEnv(ParallelEnv):
                 f"speeds as a fraction of the 6.28 rad/s limit; clip them with np.clip(a, {-high:g}, {high:g}) "
                 "or create the env with clip_actions=True"
             )
-        value = np.clip(value, -high, high)
-        return float(value[0]), float(value[1])
+        left, right = value.tolist()
+        return min(max(left, -high), high), min(max(right, -high), high)
 
     # ------------------------------------------------------------------ rendering
     def render(self):

@@ -66,7 +66,7 @@ def ideal_pose_after(
 
 def yaw_from_quaternion(q: np.ndarray) -> float:
     """Heading (rad) of a SAPIEN quaternion (w, x, y, z) of a body rotating about z."""
-    w, x, y, z = (float(c) for c in q)
+    w, x, y, z = q.tolist()  # Python floats (float64), as float(c) would give
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -137,7 +137,8 @@ class Epuck:
     def pose2d(self) -> tuple[float, float, float]:
         """Planar pose (x m, y m, yaw rad) of the robot frame."""
         pose = self.entity.get_pose()
-        return float(pose.p[0]), float(pose.p[1]), yaw_from_quaternion(pose.q)
+        x, y, _ = pose.p.tolist()
+        return x, y, yaw_from_quaternion(pose.q)
 
     def place(self, x: float, y: float, yaw: float) -> None:
         """Teleport to a planar pose, at rest, with a zero wheel command."""

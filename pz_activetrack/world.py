@@ -38,6 +38,9 @@ OBSTACLE_COLOR = (0.25, 0.35, 0.75, 1.0)
 OVERVIEW_HEIGHT_M = 1.4  # top-down render camera height; fov 1 rad shows a 1.5 m square
 
 
+IR_CLEARANCE_MARGIN_M = 0.01  # slack on the IR pre-check (bodies move < 5 mm per sub-step)
+
+
 def wrap_angle(angle_rad: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
@@ -65,6 +68,7 @@ class TrackingWorld:
         self._overview = None
         self._target_seg_id: int | None = None
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
+        self._obstacle_circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, bounding radius) m
 
     # ------------------------------------------------------------------ building
     @property
@@ -77,6 +81,11 @@ class TrackingWorld:
 
         cfg = self.config
         self.obstacles = obstacles
+        self._obstacle_circles = tuple(
+            (o.position_m[0], o.position_m[1],
+             math.hypot(o.size_m[0], o.size_m[1]) / 2 if o.shape == "box" else o.size_m[0] / 2)
+            for o in obstacles
+        )
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         set_camera_shader(cfg.camera.shader)
         scene = sapien.Scene()
@@ -261,9 +270,11 @@ class TrackingWorld:
         nearest surface along each sensor ray (0 = nothing within ``ir_range_m``)."""
         spec = self.config.epuck
         x, y, yaw = self.robots[name].pose2d()
-        system = self.scene.physx_system
         readings = np.zeros(len(spec.ir_sensor_angles_rad), np.float32)
         start = spec.body_radius_m + 1e-4
+        if self._nothing_within(name, x, y, start + spec.ir_range_m + IR_CLEARANCE_MARGIN_M):
+            return readings  # no collider in reach: every ray would miss (saves 8 raycasts)
+        system = self.scene.physx_system
         for i, angle in enumerate(spec.ir_sensor_angles_rad):
             d = np.array([math.cos(yaw + angle), math.sin(yaw + angle), 0.0], np.float32)
             origin = np.array([x + start * d[0], y + start * d[1], spec.ir_height_m], np.float32)
@@ -271,6 +282,20 @@ class TrackingWorld:
             if hit is not None:
                 readings[i] = max(0.0, 1.0 - hit.distance / spec.ir_range_m)
         return readings
+
+    def _nothing_within(self, name: str, x: float, y: float, reach_m: float) -> bool:
+        """True when no collider (wall, other robot, obstacle) can come within ``reach_m``
+        of the point (x, y): a conservative test on bounding circles."""
+        inner = self.config.world.arena_size_m / 2 - reach_m  # walls' inner faces at +-arena/2
+        if abs(x) > inner or abs(y) > inner:
+            return False
+        radius = self.config.epuck.body_radius_m
+        for other, robot in self.robots.items():
+            if other != name:
+                ox, oy, _ = robot.pose2d()
+                if math.hypot(ox - x, oy - y) < reach_m + radius:
+                    return False
+        return all(math.hypot(ox - x, oy - y) >= reach_m + r for ox, oy, r in self._obstacle_circles)
 
     def touching(self, name_a: str, name_b: str, tolerance_m: float = 1e-3) -> bool:
         """True when PhysX reports a contact closer than ``tolerance_m`` between an

@@ -151,3 +151,29 @@ def test_privileged_tracker_keeps_the_target_for_whole_episodes(setup):
         assert steps == 1000
         assert np.mean(errors) < 0.02
     env.close()
+
+
+def test_ir_precheck_never_changes_the_readings(monkeypatch):
+    """The bounding-circle shortcut in ir_readings returns exactly what the 8 raycasts give."""
+    import math
+
+    from pz_activetrack import setups
+    from pz_activetrack.world import TrackingWorld
+
+    env = setups.make_parallel_env("obstacles", world={"arena_size_m": 4.0})
+    rng = np.random.default_rng(5)
+    compared = nonzero = 0
+    for seed in range(3):
+        env.reset(seed=seed)
+        world = env.unwrapped._world
+        for _ in range(150):
+            x, y = rng.uniform(-1.95, 1.95, 2) if rng.random() < 0.2 else rng.uniform(-1.6, 1.6, 2)
+            world.robots["target_0"].place(float(x), float(y), float(rng.uniform(-math.pi, math.pi)))
+            quick = world.ir_readings("target_0")
+            with monkeypatch.context() as m:
+                m.setattr(TrackingWorld, "_nothing_within", lambda *a: False)
+                full = world.ir_readings("target_0")
+            assert np.array_equal(quick, full)
+            compared += 1
+            nonzero += bool(full.any())
+    assert compared == 450 and nonzero >= 20  # the comparison includes many positions near something
