@@ -65,8 +65,8 @@ class AdversaryConfig:
     tracker: str = "trackers/setup1_discrete_td"  # the tracker of round 1 (a run/shipped folder)
     rounds: int = 2
     setup: str = "setup1"  # the world the duel is played in (empty arena)
-    target_timesteps: int = 100_000  # per round (~5 min: no CNN to train, ~360 steps/s)
-    tracker_timesteps: int = 30_000  # per round (the shipped trackers had 30k in all)
+    target_timesteps: int = 50_000  # per round (~2.5 min alone: no CNN to train, ~360 steps/s)
+    tracker_timesteps: int = 20_000  # per round, on top of the shipped tracker's 30k
     seed: int = 0
     # the target's game (see module docstring)
     target_max_wheel_fraction: float = DEFAULT_SPEED_RANGE[1]  # the scripted targets' top speed
@@ -84,6 +84,12 @@ class AdversaryConfig:
     target_batch_size: int = 100  # divides n_steps (SB3 warns otherwise)
     target_n_epochs: int = 10
     target_ent_coef: float = 0.0
+    # gSDE (state-dependent exploration, resampled once per rollout = once per episode):
+    # temporally coherent exploration. With SB3's default independent Gaussian noise per
+    # step the target jittered in place (mean zero) and in 21 episodes did not find the
+    # steady manoeuvres (e.g. reversing into the tracker) that hurt trackers most.
+    target_use_sde: bool = True
+    target_log_std_init: float = -0.5
     # the scripted targets mixed with the adversary when hardening the tracker
     scripted_mix: tuple[str, ...] = ("constant", "switching")
     torch_threads: int = 1
@@ -176,7 +182,8 @@ def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path 
     else:
         model = PPO("MlpPolicy", venv, learning_rate=cfg.target_lr, n_steps=cfg.target_n_steps,
                     batch_size=cfg.target_batch_size, n_epochs=cfg.target_n_epochs, gamma=cfg.target_gamma,
-                    ent_coef=cfg.target_ent_coef, device=device, seed=None, verbose=0)
+                    ent_coef=cfg.target_ent_coef, use_sde=cfg.target_use_sde, sde_sample_freq=-1,
+                    policy_kwargs={"log_std_init": cfg.target_log_std_init}, device=device, seed=None, verbose=0)
     config = {"adversary": dataclasses.asdict(cfg), "role": "target", "tracker": str(tracker),
               "init_from": str(init_from) if init_from else None, "seed": seed, "target_env": cfg.target_env(),
               "setup": cfg.setup, "versions": package_versions(), "git_commit": git_commit()}
