@@ -15,8 +15,9 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
   ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
   2 envs in 2 processes, random actions, total env steps/s;
 * **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
-* **train-1 / train-2**: PPO training throughput with the paper's settings (updates
-  included) on 1 env in 1 process and 2 envs in 2 processes;
+* **train-1 / train-2 / train-arenas-N**: PPO training throughput with the paper's
+  settings (updates included) on 1 env in 1 process, 2 SuperSuit envs in 2 processes,
+  and N arenas in one process (``TrainConfig.vec_backend="arenas"``);
 
 and each part's peak resident memory (MB, its process and its workers). Prints a
 Markdown table and writes it with the raw numbers as JSON (``--out``).
@@ -36,7 +37,8 @@ from pathlib import Path
 import numpy as np
 
 PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-1", "arenas-2", "arenas-4", "arenas-8",
-         "train-1", "train-2")
+         "train-1", "train-2", "train-arenas-2",
+         "train-arenas-4")
 
 
 def floor_loop(shader: str):
@@ -173,8 +175,9 @@ def measure_arenas(num_envs: int, steps: int, warmup: int) -> dict:
     return {"steps_per_s": rate}
 
 
-def measure_train(n_envs: int, steps: int) -> dict:
-    """PPO with the paper's settings (1000 env steps per rollout in all), updates included."""
+def measure_train(n_envs: int, steps: int, backend: str = "supersuit") -> dict:
+    """PPO with the paper's settings (1000 env steps per rollout in all), updates included;
+    SuperSuit copies in ``n_envs`` processes, or ``n_envs`` arenas in this process."""
     import dataclasses
 
     from train.config import TrainConfig
@@ -182,8 +185,9 @@ def measure_train(n_envs: int, steps: int) -> dict:
     from train.run import build_model, seed_everything
 
     seed_everything(0)
-    cfg = dataclasses.replace(TrainConfig(), n_envs=n_envs, n_cpus=n_envs, n_steps=1000 // n_envs)
-    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), n_envs, n_envs, seed=0)
+    n_cpus = n_envs if backend == "supersuit" else 1
+    cfg = dataclasses.replace(TrainConfig(), n_envs=n_envs, n_cpus=n_cpus, n_steps=1000 // n_envs, vec_backend=backend)
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), n_envs, n_cpus, seed=0, backend=backend)
     model = build_model(cfg, venv, None)
     model.learn(1000)  # warm-up: one rollout and one update
     start = time.perf_counter()
@@ -203,6 +207,8 @@ def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int) 
         result = measure_supersuit(int(part.split("-")[1]), steps, warmup)
     elif part.startswith("arenas-"):
         result = measure_arenas(int(part.split("-")[1]), steps, warmup)
+    elif part.startswith("train-arenas-"):
+        result = measure_train(int(part.split("-")[2]), train_steps, backend="arenas")
     elif part.startswith("train-"):
         result = measure_train(int(part.split("-")[1]), train_steps)
     else:

@@ -49,3 +49,29 @@ def test_vector_env_errors():
     with pytest.raises(ValueError, match="one action per arena"):
         venv.step([0])
     venv.close()
+
+
+def test_arena_vec_env_matches_the_supersuit_vec_env():
+    from train.envs import make_vec_env
+
+    kwargs = {"action_type": "discrete", "max_cycles": 5}
+    supersuit = make_vec_env("setup1", kwargs, n_envs=2, n_cpus=1, seed=3)
+    arenas = make_vec_env("setup1", kwargs, n_envs=2, seed=3, backend="arenas")
+    assert supersuit.observation_space == arenas.observation_space
+    assert np.array_equal(supersuit.reset(), arenas.reset())
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(12):
+        actions = rng.integers(25, size=2)
+        a, b = supersuit.step(actions), arenas.step(actions)
+        assert np.array_equal(a[0], b[0]) and np.allclose(a[1], b[1]) and np.array_equal(a[2], b[2])
+        for info_a, info_b in zip(a[3], b[3], strict=True):
+            assert info_a.get("TimeLimit.truncated") == info_b.get("TimeLimit.truncated")
+            if "terminal_observation" in info_a:
+                assert np.array_equal(info_a["terminal_observation"], info_b["terminal_observation"])
+                ends += 1
+    assert ends >= 4  # both copies reached max_cycles twice
+    supersuit.close()
+    arenas.close()
+    with pytest.raises(ValueError, match="backend"):
+        make_vec_env("setup1", kwargs, backend="threads")

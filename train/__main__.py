@@ -26,6 +26,8 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, 
     p.add_argument("--seed", type=int, default=defaults.seed)
     p.add_argument("--n-envs", type=int, default=defaults.n_envs, help="parallel env copies")
     p.add_argument("--n-cpus", type=int, default=defaults.n_cpus, help="processes for the env copies")
+    p.add_argument("--vec-backend", default=defaults.vec_backend, choices=["supersuit", "arenas"],
+                   help="env copies through SuperSuit, or as arenas in this process (renders overlapped)")
     p.add_argument("--n-steps", type=int, default=defaults.n_steps, help="steps per env per rollout")
     p.add_argument("--reward-normalization", default=defaults.reward_normalization, choices=NORMALIZATIONS)
     p.add_argument("--frame-stack", type=int, default=defaults.frame_stack)
@@ -44,6 +46,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, 
         defaults, setup=a.setup, action_type=a.action_type, reward=a.reward, gamma=a.gamma,
         episodes=a.episodes or defaults.episodes,
         timesteps=a.timesteps, seed=a.seed, n_envs=a.n_envs, n_cpus=a.n_cpus, n_steps=a.n_steps,
+        vec_backend=a.vec_backend,
         reward_normalization=a.reward_normalization, frame_stack=a.frame_stack, device=a.device,
         torch_threads=a.torch_threads,
         checkpoint_every_steps=a.checkpoint_every,

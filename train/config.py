@@ -29,6 +29,10 @@ class TrainConfig:
     seed: int = 0
     n_envs: int = 1  # env copies (SuperSuit concat_vec_envs_v1)
     n_cpus: int = 1  # processes for those copies (0 or 1: all in this process)
+    # "supersuit": the copies through SuperSuit's vector env (the paper-style pipeline);
+    # "arenas": as arenas of one pz_activetrack.vector.VectorTrackingEnv in this process,
+    # which overlaps their renders (same episodes; see README, Performance)
+    vec_backend: str = "supersuit"
     # Steps per env per rollout. The paper updates after every episode; 1000 steps
     # (the episode length) holds at least one whole episode per update.
     n_steps: int = 1000
@@ -73,6 +77,7 @@ class TrainConfig:
         need(self.setup in SETUPS, f"setup must be one of {sorted(SETUPS)}, got {self.setup!r}")
         need(self.action_type in ACTION_TYPES, f"action_type must be one of {ACTION_TYPES}")
         need(self.reward in REWARD_TYPES, f"reward must be one of {REWARD_TYPES}")
+        need(self.vec_backend in ("supersuit", "arenas"), "vec_backend must be 'supersuit' or 'arenas'")
         need(self.reward_normalization in NORMALIZATIONS, f"reward_normalization must be one of {NORMALIZATIONS}")
         need(0.0 <= self.gamma <= 1.0, f"gamma must be in [0, 1], got {self.gamma}")
         need(self.episodes >= 1, "episodes must be >= 1")

@@ -27,6 +27,7 @@ Fixes for known traps of SuperSuit 3.11 + SB3 2.9, each tested in ``tests/test_t
 from __future__ import annotations
 
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from pz_activetrack import setups
@@ -62,6 +63,64 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
         return observations, np.asarray(rewards, np.float32), dones, infos
 
 
+class ArenaSB3VecEnv(VecEnv):
+    """:class:`pz_activetrack.vector.VectorTrackingEnv` (N arenas in this process) as an
+    SB3 ``VecEnv``, with the same conventions as :class:`SeededSB3VecEnv`: seed at the
+    first reset (arena ``i`` gets ``seed + i``, as SuperSuit's copy ``i``), boolean
+    dones, ``terminal_observation`` and ``TimeLimit.truncated`` in the infos."""
+
+    def __init__(self, venv, seed: int | None = 0) -> None:
+        self.venv = venv
+        self._pending_seed = seed
+        self._actions = None
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+    def seed(self, seed: int | None = None):
+        self._pending_seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def reset(self):
+        observations, infos = self.venv.reset(seed=self._pending_seed)
+        self._pending_seed = None
+        self.reset_infos = infos
+        return observations
+
+    def step_async(self, actions) -> None:
+        self._actions = actions
+
+    def step_wait(self):
+        observations, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        for i, info in enumerate(infos):
+            if "final_observation" in info:
+                info["terminal_observation"] = info.pop("final_observation")
+                info.pop("final_info", None)
+                if truncated[i] and not terminated[i]:
+                    info["TimeLimit.truncated"] = True
+        return observations, rewards, terminated | truncated, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self.venv.envs[i], attr_name) for i in self._indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        for i in self._indices(indices):
+            setattr(self.venv.envs[i], attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
+                for i in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices):
+        if indices is None:
+            return range(self.num_envs)
+        return [indices] if isinstance(indices, int) else indices
+
+
 def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1, target_policy=None):
     """The tracker-only ParallelEnv of a setup (its own target policy, or ``target_policy``),
     with optional frame stacking."""
@@ -74,11 +133,26 @@ def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1
 
 
 def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
-                 frame_stack: int = 1, target: str | None = None):
-    """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring)."""
+                 frame_stack: int = 1, target: str | None = None, backend: str = "supersuit"):
+    """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring);
+    ``backend="arenas"``: the copies as arenas of one :class:`VectorTrackingEnv` in this
+    process (same episodes as SuperSuit's copies, renders overlapped; no frame stacking)."""
     import supersuit as ss
 
+    from eval.targets import make_target, target_env_kwargs
     from pz_activetrack import rendering
+
+    if backend == "arenas":
+        from pz_activetrack.vector import VectorTrackingEnv
+
+        if frame_stack > 1 or n_cpus > 1:
+            raise ValueError("backend='arenas' runs all arenas in this process, without frame stacking")
+        env_kwargs = {**env_kwargs, **target_env_kwargs(target)}
+        policies = None if target is None else [make_target(target) for _ in range(n_envs)]
+        return ArenaSB3VecEnv(VectorTrackingEnv(setup, n_envs, seed, target_policies=policies, **env_kwargs),
+                              seed=seed)
+    if backend != "supersuit":
+        raise ValueError(f"backend must be 'supersuit' or 'arenas', got {backend!r}")
 
     if n_cpus > 1 and rendering._renderer is not None:
         raise RuntimeError(
@@ -86,8 +160,6 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
             "Vulkan renderer: the workers would hang. Build multi-process vector envs before any env of "
             "this process is reset (e.g. in a fresh process), or use n_cpus=1."
         )
-    from eval.targets import make_target, target_env_kwargs
-
     env_kwargs = {**env_kwargs, **target_env_kwargs(target)}
     env = make_tracker_parallel_env(setup, env_kwargs, frame_stack, target_policy=make_target(target))
     assert env.possible_agents == [TRACKER]

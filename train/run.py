@@ -238,7 +238,8 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     if cfg.torch_threads:
         th.set_num_threads(cfg.torch_threads)
     seed_everything(cfg.seed)
-    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), cfg.n_envs, cfg.n_cpus, cfg.seed, cfg.frame_stack, cfg.target)
+    venv = make_vec_env(cfg.setup, cfg.env_kwargs(), cfg.n_envs, cfg.n_cpus, cfg.seed, cfg.frame_stack, cfg.target,
+                        cfg.vec_backend)
     if cfg.vecnormalize:
         venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg.gamma)
     episodes_done = 0
