@@ -19,7 +19,7 @@ test:
 	$(PY) -m pytest
 
 bench: setup
-	$(PY) -m pz_activetrack.bench --out benchmarks/results/env_throughput.json
+	$(PY) -m pz_activetrack.bench --out benchmarks/results/bench.json
 
 lint: setup
 	$(PY) -m ruff check pz_activetrack scripted_targets train eval benchmarks tests
