@@ -92,6 +92,9 @@ class AdversaryConfig:
     target_log_std_init: float = -0.5
     # the scripted targets mixed with the adversary when hardening the tracker
     scripted_mix: tuple[str, ...] = ("constant", "switching")
+    # "continue": fine-tune the round's tracker (TrainConfig.init_from); "scratch": train a
+    # new tracker of the same configuration on the mix, with the tracker_timesteps budget
+    tracker_init: str = "continue"
     torch_threads: int = 1
     checkpoint_every_steps: int = 5000
     device: str = "auto"
@@ -99,6 +102,8 @@ class AdversaryConfig:
     def __post_init__(self) -> None:
         if self.rounds < 1 or self.target_timesteps < 1 or self.tracker_timesteps < 0:
             raise ValueError("rounds and target_timesteps must be >= 1, tracker_timesteps >= 0")
+        if self.tracker_init not in ("continue", "scratch"):
+            raise ValueError(f"tracker_init must be 'continue' or 'scratch', got {self.tracker_init!r}")
         self.scripted_mix = tuple(self.scripted_mix)
 
     def target_env(self) -> dict[str, Any]:
@@ -208,17 +213,26 @@ def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path 
 
 def harden_tracker(cfg: AdversaryConfig, tracker: str, target_model: Path, out: Path, seed: int = 0,
                    progress: bool = True) -> Path:
-    """Fine-tune ``tracker`` against the mix of ``target_model`` and the scripted targets."""
+    """Fine-tune ``tracker`` (or, with ``tracker_init="scratch"``, train a new one of its
+    configuration) against the mix of ``target_model`` and the scripted targets."""
     from .run import train
 
     base = _tracker_config(tracker)
     mix = "mix:" + ",".join([str(target_model), *cfg.scripted_mix])
     overrides = {**base.get("env_overrides", {}), "target_max_wheel_fraction": cfg.target_max_wheel_fraction}
     tcfg = TrainConfig.from_dict({**base, "setup": cfg.setup, "timesteps": cfg.tracker_timesteps, "seed": seed,
-                                  "env_overrides": overrides, "target": mix, "init_from": str(_model(tracker)),
+                                  "env_overrides": overrides, "target": mix,
+                                  "init_from": str(_model(tracker)) if cfg.tracker_init == "continue" else None,
                                   "torch_threads": cfg.torch_threads, "device": cfg.device,
                                   "checkpoint_every_steps": cfg.checkpoint_every_steps})
     return train(tcfg, out, progress=progress)
+
+
+def _finished_target(folder: Path, tracker: str) -> bool:
+    """A target trained to the end (model.zip written last) against this same tracker."""
+    if not (folder / "model.zip").exists() or not (folder / "config.json").exists():
+        return False
+    return json.loads((folder / "config.json").read_text()).get("tracker") == str(tracker)
 
 
 def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> dict:
@@ -234,10 +248,13 @@ def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> 
         if (folder / "target" / "model.zip").exists() and (folder / "tracker" / "model.zip").exists():
             target, tracker = folder / "target" / "model.zip", str(folder / "tracker")  # finished earlier: resume
         else:
-            for part in ("target", "tracker"):  # an interrupted round starts over
-                shutil.rmtree(folder / part, ignore_errors=True)
-            target = train_target(cfg, tracker, folder / "target", init_from=target, seed=cfg.seed + 1000 * r,
-                                  progress=progress)
+            if _finished_target(folder / "target", tracker):  # the target half of the round is done: keep it
+                target = folder / "target" / "model.zip"
+            else:
+                shutil.rmtree(folder / "target", ignore_errors=True)  # an interrupted half starts over
+                target = train_target(cfg, tracker, folder / "target", init_from=target, seed=cfg.seed + 1000 * r,
+                                      progress=progress)
+            shutil.rmtree(folder / "tracker", ignore_errors=True)
             if cfg.tracker_timesteps:
                 harden_tracker(cfg, tracker, target, folder / "tracker", seed=cfg.seed + 1000 * r + 1,
                                progress=progress)
@@ -273,6 +290,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target-timesteps", type=int, default=d.target_timesteps, help="per round")
     p.add_argument("--tracker-timesteps", type=int, default=d.tracker_timesteps, help="per round (0: no hardening)")
     p.add_argument("--lost-bonus", type=float, default=d.lost_bonus)
+    p.add_argument("--tracker-init", default=d.tracker_init, choices=["continue", "scratch"],
+                   help="fine-tune the tracker each round, or train a new one on the mix")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device)
     p.add_argument("--out", type=Path, default=Path("runs/adversary"))
@@ -283,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     cfg = AdversaryConfig(tracker=a.tracker, rounds=a.rounds, target_timesteps=a.target_timesteps,
                           tracker_timesteps=a.tracker_timesteps, lost_bonus=a.lost_bonus, seed=a.seed,
+                          tracker_init=a.tracker_init,
                           device=a.device)
     result = run_rounds(cfg, a.out, progress=not a.no_progress)
     print(json.dumps(result, indent=2))
