@@ -264,13 +264,15 @@ def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> 
     return {"rounds": rounds}
 
 
-def ship(rounds: dict, base_tracker: str, target_name: str, tracker_name: str | None, episodes: int = 100) -> None:
-    """Copy the last round's target to ``targets/TARGET_NAME`` and its hardened tracker to
-    ``trackers/TRACKER_NAME`` (through ``python -m train.ship``, which evaluates it)."""
+def ship(rounds: dict, base_tracker: str, target_name: str, tracker_name: str | None, episodes: int = 100,
+         round_number: int | None = None) -> None:
+    """Copy a round's target (the last by default) to ``targets/TARGET_NAME`` and the
+    tracker hardened against it to ``trackers/TRACKER_NAME`` (through ``python -m
+    train.ship``, which evaluates it)."""
     from .ship import ROOT
     from .ship import main as ship_tracker
 
-    last = rounds["rounds"][-1]
+    last = rounds["rounds"][-1 if round_number is None else round_number - 1]
     src, dst = Path(last["target"]).parent, ROOT / "targets" / target_name
     dst.mkdir(parents=True, exist_ok=True)
     for name in ("model.zip", "config.json", "episodes.csv", "learning_curve.png"):
@@ -299,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ship", nargs=2, metavar=("TARGET_NAME", "TRACKER_NAME"), default=None,
                    help="afterwards, copy the last target to targets/TARGET_NAME and ship the last hardened tracker "
                         "as trackers/TRACKER_NAME (evaluated on 100 setup-1 episodes)")
+    p.add_argument("--ship-round", type=int, default=None, help="ship this round's pair (default: the last)")
     a = p.parse_args(argv)
     cfg = AdversaryConfig(tracker=a.tracker, rounds=a.rounds, target_timesteps=a.target_timesteps,
                           tracker_timesteps=a.tracker_timesteps, lost_bonus=a.lost_bonus, seed=a.seed,
@@ -307,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     result = run_rounds(cfg, a.out, progress=not a.no_progress)
     print(json.dumps(result, indent=2))
     if a.ship:
-        ship(result, cfg.tracker, *a.ship)
+        ship(result, cfg.tracker, *a.ship, round_number=a.ship_round)
     return 0
 
 
