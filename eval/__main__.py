@@ -129,6 +129,7 @@ def _run(args, seed_start: int, overrides: dict | None) -> int:
 
 def _media(tracker, setup, seeds, out: Path, action_type, overrides, target) -> list[dict]:
     from .plots import plot_errors, plot_trajectory
+    from .targets import target_label
     from .video import record_episode
 
     media = []
@@ -136,7 +137,8 @@ def _media(tracker, setup, seeds, out: Path, action_type, overrides, target) -> 
         stem = out / f"{Path(tracker).name}_{setup}_seed{seed}"
         episode = record_episode(tracker, setup, seed, f"{stem}.mp4", action_type, overrides, target, progress=True)
         trace = episode.pop("trace")
-        title = f"{Path(tracker).name} on {setup}, seed {seed}: {episode['steps']} steps"
+        against = setup if target is None else f"{target_label(target)} (in {setup})"
+        title = f"{Path(tracker).name} vs {against}, seed {seed}: {episode['steps']} steps"
         plot_trajectory(trace, f"{stem}_trajectory.png", title)
         plot_errors(trace, f"{stem}_errors.png", title)
         media.append({**episode, "trajectory_png": f"{stem}_trajectory.png", "errors_png": f"{stem}_errors.png"})
