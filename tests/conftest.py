@@ -34,8 +34,11 @@ def display():
                     "with PZ_TEST_TOOLS=1 (make test does), or apt-get install xvfb")
     # Xvfb picks a free display itself and writes its number to the pipe (-displayfd),
     # so parallel test runs never collide; a loaded machine may take a while to start it.
+    # -noreset: by default Xvfb resets when its last client leaves, and a child that
+    # connects during that reset fails ("Failed to open display").
     read_fd, write_fd = os.pipe()
-    proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+    proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", "1024x768x24", "-nolisten", "tcp",
+                             "-noreset"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(write_fd,))
     os.close(write_fd)
     with os.fdopen(read_fd) as pipe:
