@@ -9,10 +9,12 @@ Alternating rounds, each saved under ``OUT/round_<r>/``:
    (``PolicyAgentWrapper(env, "tracker_0", SB3Policy(tracker))`` -> SuperSuit -> SB3,
    the same pipeline as the trackers'). Round 1 starts from scratch, later rounds go on
    from the previous target.
-2. ``tracker/``: the tracker fine-tuned (``TrainConfig.init_from``) against a mix of
-   that frozen target and the scripted setup-1 and setup-2 targets
-   (``TrainConfig.target = "mix:..."``: one drawn per episode), so that it resists the
-   adversary without forgetting the paper's setups.
+2. ``tracker/``: the tracker trained against a mix of that frozen target and the
+   scripted setup-1 and setup-2 targets (``TrainConfig.target = "mix:..."``: one drawn
+   per episode), so that it resists the adversary without forgetting the paper's
+   setups: fine-tuned from the round's tracker (``tracker_init="continue"``,
+   ``TrainConfig.init_from``) or trained anew with its configuration
+   (``tracker_init="scratch"``, which worked where fine-tuning failed: see the README).
 
 The target's game (:class:`AdversaryConfig`, env settings in ``target_env``):
 
