@@ -17,7 +17,8 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
 * **train-1 / train-2 / train-arenas-N**: PPO training throughput with the paper's
   settings (updates included) on 1 env in 1 process, 2 SuperSuit envs in 2 processes,
-  and N arenas in one process (``TrainConfig.vec_backend="arenas"``);
+  and N arenas in one process (``TrainConfig.vec_backend="arenas"``), with the time per
+  1000 env steps spent in rollouts and in PPO updates (JSON);
 
 and each part's peak resident memory (MB, its process and its workers). Prints a
 Markdown table and writes it with the raw numbers as JSON (``--out``).
@@ -190,11 +191,24 @@ def measure_train(n_envs: int, steps: int, backend: str = "supersuit") -> dict:
     venv = make_vec_env(cfg.setup, cfg.env_kwargs(), n_envs, n_cpus, seed=0, backend=backend)
     model = build_model(cfg, venv, None)
     model.learn(1000)  # warm-up: one rollout and one update
+    spent = {"collect_rollouts": 0.0, "train": 0.0}  # where the time goes: rollouts vs PPO updates
+    for name in spent:
+        method = getattr(model, name)
+
+        def timed(*args, _method=method, _name=name, **kwargs):
+            began = time.perf_counter()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                spent[_name] += time.perf_counter() - began
+
+        setattr(model, name, timed)
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     rate = steps / (time.perf_counter() - start)
     venv.close()
-    return {"steps_per_s": rate}
+    return {"steps_per_s": rate, "rollout_s_per_1000_steps": spent["collect_rollouts"] / steps * 1000,
+            "update_s_per_1000_steps": spent["train"] / steps * 1000}
 
 
 def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int) -> dict:
