@@ -109,7 +109,7 @@ def to_markdown(cells: list[dict], episodes: int) -> str:
 
 
 def write_matrix(cells: list[dict], out: Path, episodes: int, seed_start: int) -> None:
-    from .tables import git_commit
+    from train.run import git_commit
 
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "matrix.json", {"episodes": episodes, "seed_start": seed_start, "commit": git_commit(),

@@ -38,16 +38,23 @@ def tracker_env_kwargs(spec: str, action_type: str = "discrete") -> tuple[dict, 
     """Env keyword arguments and frame stack a tracker needs."""
     if spec in BASELINES:
         return {"action_type": action_type}, 1
-    config_path = _model_path(spec).parent / "config.json"
-    try:
-        train = json.loads(config_path.read_text())["train"]
-    except (json.JSONDecodeError, KeyError) as exc:
-        raise ValueError(f"{config_path} is not a training config (as written by python -m train): {exc}") from exc
+    train = train_config(spec)
     kwargs = {"action_type": train["action_type"], "reward": train["reward"], **train.get("env_overrides", {})}
     return kwargs, int(train.get("frame_stack", 1))
 
 
-def _model_path(spec: str) -> Path:
+def train_config(spec: str) -> dict:
+    """The ``"train"`` part of a learned tracker's ``config.json``."""
+    config_path = model_path(spec).parent / "config.json"
+    try:
+        return json.loads(config_path.read_text())["train"]
+    except (json.JSONDecodeError, KeyError) as exc:
+        raise ValueError(f"{config_path} is not a training config (as written by python -m train): {exc}") from exc
+
+
+def model_path(spec: str) -> Path:
+    """The ``model.zip`` of a learned tracker spec (a folder or the zip), checked to exist
+    with its ``config.json``."""
     path = Path(spec)
     model = path / "model.zip" if path.is_dir() else path
     if not model.is_file() or not (model.parent / "config.json").is_file():
@@ -65,7 +72,7 @@ class _LearnedTracker:
         from pz_activetrack.exceptions import CheckpointError
         from train.ppo import TrackerPPO
 
-        path = _model_path(spec)
+        path = model_path(spec)
         try:
             self.model = TrackerPPO.load(path, device="cpu")
         except Exception as exc:  # SB3 raises many kinds on a corrupt zip
@@ -160,16 +167,6 @@ class EpisodeRunner:
 
     def close(self) -> None:
         self.env.close()
-
-
-def run_episodes(tracker: str, setup: str, seeds: list[int], action_type: str = "discrete",
-                 env_overrides: dict | None = None, target: str | None = None) -> list[dict]:
-    """Per-episode metrics of ``tracker`` on ``setup``, one episode per seed, in this process."""
-    runner = EpisodeRunner(tracker, setup, action_type, env_overrides, target)
-    try:
-        return [runner.run(seed) for seed in seeds]
-    finally:
-        runner.close()
 
 
 _WORKER: EpisodeRunner | None = None

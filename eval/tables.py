@@ -14,10 +14,10 @@ from __future__ import annotations
 import csv
 import io
 import json
-import subprocess
 from pathlib import Path
 
 from pz_activetrack.atomic import write_json_atomic, write_text_atomic
+from train.run import git_commit
 
 from .paper import CITATION, PAPER_TABLES
 from .runner import BASELINES, EVAL_SEED_START, evaluate
@@ -31,14 +31,6 @@ TABLES = {**{k: (v[0], v[1]) for k, v in PAPER_TABLES.items()}, "VI-discrete": (
 COLUMNS = ["table", "setup", "action_type", "row", "episodes", "distance_error_m", "distance_error_m_ci95",
            "steps_per_episode", "steps_per_episode_ci95", "angle_error_rad", "angle_error_rad_ci95", "lost_rate",
            "success_rate", "return", "return_ci95", "paper_distance_error_m", "paper_steps_per_episode"]
-
-
-def git_commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                              cwd=Path(__file__).parent, check=True).stdout.strip() or None
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 def table_jobs(tables: list[str] | None = None) -> list[tuple[str, str]]:

@@ -262,8 +262,10 @@ class ActiveTrackingEnv(ParallelEnv):
         )
 
     def _target_reward(self, tracker_reward: float, lost: bool, geometry) -> float:
-        x, y = self._world.robots[TARGET].pose2d()[:2]
-        offset = math.hypot(x - self._target_start_xy[0], y - self._target_start_xy[1])
+        offset = 0.0  # the distance from the start only matters with a region penalty
+        if self.config.target_reward.region_penalty_per_m:
+            x, y = self._world.robots[TARGET].pose2d()[:2]
+            offset = math.hypot(x - self._target_start_xy[0], y - self._target_start_xy[1])
         return target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
                              *self._errors, lost, geometry.distance_m, offset,
                              steps_left=self.config.max_cycles - self._step)

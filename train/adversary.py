@@ -57,6 +57,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from eval.runner import model_path, train_config
 from scripted_targets import DEFAULT_SPEED_RANGE
 
 from .config import TrainConfig
@@ -129,20 +130,6 @@ class _TargetBudget:  # what train.run.TrainingMonitor reads
     extra: dict = field(default_factory=dict)
 
 
-def _tracker_config(tracker: str) -> dict:
-    path = Path(tracker)
-    config = (path if path.is_dir() else path.parent) / "config.json"
-    if not config.is_file():
-        raise FileNotFoundError(f"tracker {tracker!r} has no config.json (a folder from python -m train or "
-                                "trackers/<name>)")
-    return json.loads(config.read_text())["train"]
-
-
-def _model(tracker: str) -> Path:
-    path = Path(tracker)
-    return path / "model.zip" if path.is_dir() else path
-
-
 def make_target_vec_env(cfg: AdversaryConfig, tracker: str, seed: int):
     """The target-only SB3 vector env: the frozen ``tracker`` drives ``tracker_0``."""
     import supersuit as ss
@@ -154,13 +141,13 @@ def make_target_vec_env(cfg: AdversaryConfig, tracker: str, seed: int):
 
     from .envs import SeededSB3VecEnv
 
-    train = _tracker_config(tracker)
+    train = train_config(tracker)
     if int(train.get("frame_stack", 1)) > 1:
         raise ValueError("adversary training supports trackers without frame stacking")
     kwargs = {"action_type": train["action_type"], "reward": train["reward"], **train.get("env_overrides", {}),
               **cfg.target_env()}
     env = setups.make_parallel_env(cfg.setup, **kwargs)
-    policy = SB3Policy(_model(tracker), device="cpu", observation_space=env.observation_space(TRACKER),
+    policy = SB3Policy(model_path(tracker), device="cpu", observation_space=env.observation_space(TRACKER),
                        action_space=env.action_space(TRACKER))
     env = PolicyAgentWrapper(env, TRACKER, policy)
     assert env.possible_agents == [TARGET]
@@ -219,12 +206,12 @@ def harden_tracker(cfg: AdversaryConfig, tracker: str, target_model: Path, out: 
     configuration) against the mix of ``target_model`` and the scripted targets."""
     from .run import train
 
-    base = _tracker_config(tracker)
+    base = train_config(tracker)
     mix = "mix:" + ",".join([str(target_model), *cfg.scripted_mix])
     overrides = {**base.get("env_overrides", {}), "target_max_wheel_fraction": cfg.target_max_wheel_fraction}
     tcfg = TrainConfig.from_dict({**base, "setup": cfg.setup, "timesteps": cfg.tracker_timesteps, "seed": seed,
                                   "env_overrides": overrides, "target": mix,
-                                  "init_from": str(_model(tracker)) if cfg.tracker_init == "continue" else None,
+                                  "init_from": str(model_path(tracker)) if cfg.tracker_init == "continue" else None,
                                   "torch_threads": cfg.torch_threads, "device": cfg.device,
                                   "checkpoint_every_steps": cfg.checkpoint_every_steps})
     return train(tcfg, out, progress=progress)
