@@ -116,6 +116,11 @@ class CameraConfig:
     # texture, the robots' colours and simple diffuse shading: enough to learn from. The
     # background above the horizon is black with it, grey with "default".
     shader: Shader = "minimal"
+    # With "minimal": count the target's pixels (lost-target rule) from a mask that a
+    # derived shader writes into the colour picture's alpha, one readback per step
+    # instead of two; same image, same counts (pz_activetrack.mask_shader, tested).
+    # False reads SAPIEN's segmentation picture as with "default".
+    target_mask_in_alpha: bool = True
 
     def __post_init__(self) -> None:
         for name in ("width_px", "height_px"):
@@ -128,6 +133,8 @@ class CameraConfig:
         _require(self.fov_x_rad < math.pi, "CameraConfig.fov_x_rad must be below pi")
         _require(self.near_m < self.far_m, "CameraConfig.near_m must be smaller than far_m")
         _choice(self, "shader", SHADERS)
+        _require(isinstance(self.target_mask_in_alpha, bool),
+                 f"CameraConfig.target_mask_in_alpha must be True or False, got {self.target_mask_in_alpha!r}")
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,14 @@ Device: SAPIEN picks the best Vulkan device by itself (an NVIDIA GPU through the
 Vulkan driver when there is one, else e.g. Mesa's lavapipe on the CPU), so the same code
 runs on both. ``PZ_ACTIVETRACK_RENDER_DEVICE`` names another one, in SAPIEN's aliases:
 ``cuda:0``, ``cpu`` (a software device), ``pci:0000:01:00.0``.
+
+Lavapipe threads: Mesa's CPU Vulkan driver splits each frame over ``LP_NUM_THREADS``
+rasteriser threads (default: one per core). For 64 x 64 frames the hand-off costs more
+than it saves, and the threads compete with the other processes of a vector env, so
+unless ``LP_NUM_THREADS`` is already set, this module sets it to 0 (render in the
+calling thread) before SAPIEN opens a Vulkan device (:func:`single_threaded_lavapipe`).
+It affects only lavapipe. Measured with ``python -m pz_activetrack.bench``: see the
+README's Performance section.
 """
 
 from __future__ import annotations
@@ -21,6 +29,13 @@ from .exceptions import NoRenderingDeviceError
 
 _renderer = None
 RENDER_DEVICE_ENV = "PZ_ACTIVETRACK_RENDER_DEVICE"
+LAVAPIPE_THREADS_ENV = "LP_NUM_THREADS"
+
+
+def single_threaded_lavapipe() -> None:
+    """Let lavapipe render in the calling thread unless ``LP_NUM_THREADS`` is set (see
+    the module docstring). Mesa reads it when the Vulkan device is opened."""
+    os.environ.setdefault(LAVAPIPE_THREADS_ENV, "0")
 
 
 def get_renderer():
@@ -31,6 +46,7 @@ def get_renderer():
     """
     global _renderer
     if _renderer is None:
+        single_threaded_lavapipe()
         import sapien
 
         with warnings.catch_warnings():
@@ -62,6 +78,7 @@ def set_camera_shader(shader: str) -> None:
 
 def device_summary() -> str:
     """SAPIEN's one-line-per-device summary of the Vulkan devices it sees."""
+    single_threaded_lavapipe()
     import sapien
 
     buffer = io.StringIO()

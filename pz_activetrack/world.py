@@ -26,6 +26,7 @@ import numpy as np
 from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
 from .obstacles import sample_layout
+from .mask_shader import MASK_PROPERTY, mask_shader_dir
 from .rendering import get_renderer, set_camera_shader
 
 TRACKER = "tracker_0"
@@ -67,6 +68,7 @@ class TrackingWorld:
         self.camera = None
         self._overview = None
         self._target_seg_id: int | None = None
+        self._target_mask = False  # target pixels counted from the colour alpha (mask shader)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
         self._obstacle_circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, bounding radius) m
 
@@ -87,7 +89,9 @@ class TrackingWorld:
             for o in obstacles
         )
         get_renderer()  # raises NoRenderingDeviceError with the setup command
-        set_camera_shader(cfg.camera.shader)
+        mask_dir = mask_shader_dir() if cfg.camera.shader == "minimal" and cfg.camera.target_mask_in_alpha else None
+        self._target_mask = mask_dir is not None
+        set_camera_shader(str(mask_dir) if self._target_mask else cfg.camera.shader)
         scene = sapien.Scene()
         scene.set_timestep(cfg.world.physics_timestep_s)
         scene.set_ambient_light([0.45, 0.45, 0.45])
@@ -111,6 +115,11 @@ class TrackingWorld:
             ("PositionSegmentation", 3) if cam.shader == "minimal" else ("Segmentation", 1)
         )
         self._target_seg_id = int(self.robots[TARGET].entity.per_scene_id)
+        if self._target_mask:  # the target's pixels get alpha 255 (pz_activetrack.mask_shader)
+            for entity in scene.entities:
+                body = entity.find_component_by_type(sapien.render.RenderBodyComponent)
+                if body is not None:
+                    body.set_property(MASK_PROPERTY, int(entity is self.robots[TARGET].entity))
 
     def _add_floor(self) -> None:
         """A textured quad (checkerboard of ``floor_tile_m`` tiles): visual only, the
@@ -235,7 +244,10 @@ class TrackingWorld:
 
     def read_view(self) -> tuple[np.ndarray, int]:
         """The frame requested last: (RGB uint8 H x W x 3, visible target pixels)."""
-        image = _rgb_uint8(self.camera.get_picture("Color"))
+        picture = self.camera.get_picture("Color")
+        if self._target_mask:  # one readback: the mask is in the alpha channel
+            return _rgb_uint8(picture), int(np.count_nonzero(picture[..., 3]))
+        image = _rgb_uint8(picture)
         name, channel = self._segmentation
         seg = self.camera.get_picture(name)[..., channel]
         return image, int(np.count_nonzero(seg == self._target_seg_id))

@@ -1,0 +1,128 @@
+"""SAPIEN's ``minimal`` camera shader with the target's mask in the colour alpha.
+
+The lost-target rule counts the target's pixels in the tracker's camera. Read from
+SAPIEN's segmentation picture, that is a second readback per step (a 64 x 64 x 4 int32
+picture) on top of the colour picture. With this shader the one colour readback
+carries both: the RGB channels are exactly those of SAPIEN's ``minimal`` shader, and
+the alpha channel is 255 on pixels of render bodies whose ``targetMask`` property is
+1 (the target e-puck, set by :mod:`pz_activetrack.world`) and 0 elsewhere. Both
+equalities (image and pixel count against the segmentation picture) are tested over
+many placements in ``tests/test_mask_shader.py``.
+
+The shader is not a copy kept in this repository: :func:`mask_shader_dir` derives it
+from the ``minimal`` shader of the SAPIEN that is installed, by three small edits
+(:data:`EDITS`), into a cache folder (``$PZ_ACTIVETRACK_CACHE``, else
+``$XDG_CACHE_HOME/pz_activetrack``, else ``~/.cache/pz_activetrack``). If the installed
+shader no longer contains the lines the edits expect (another SAPIEN version), it
+returns ``None`` and the world reads the segmentation picture instead (same results,
+one readback more), with a warning.
+
+How the mask travels: the G-buffer pass writes ``albedo.a + 2 * targetMask`` into the
+alpha of its float32 ``ColorRaw`` target; the composite pass splits it back into the
+coverage (``alpha - 2 * mask``, used exactly as SAPIEN uses the alpha to blend with the
+background) and the mask, which it writes as the output alpha.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import warnings
+from pathlib import Path
+
+MASK_PROPERTY = "targetMask"  # int in the shader's ObjectDataBuffer: 1 = count these pixels
+SHADER_NAME = "minimal_target_mask"
+
+_OBJECT_BUFFER = "  float transparency;\n  int shadeFlat;\n} objectDataBuffer;"
+_OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_PROPERTY};\n}} objectDataBuffer;"
+
+# (file, line(s) in SAPIEN's minimal shader, replacement)
+EDITS: tuple[tuple[str, str, str], ...] = (
+    ("gbuffer.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+    ("gbuffer.frag", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+    ("gbuffer.frag",
+     "layout(location = 1) out ivec4 outPositionSegmentation;",
+     "layout(location = 1) out ivec4 outPositionSegmentation;\n"
+     "layout(location = 2) out vec4 outTargetMask;"),
+    ("gbuffer.frag",
+     "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
+     "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);\n"
+     f"  outTargetMask = vec4(vec3(float(objectDataBuffer.{MASK_PROPERTY} != 0)), 1.0);"),
+    ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+    ("composite0.frag",
+     "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;",
+     "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;\n"
+     "layout(set = 0, binding = 2) uniform sampler2D samplerTargetMask;"),
+    ("composite0.frag",
+     "  outColor.a = color.a;",
+     "  outColor.a = texture(samplerTargetMask, inUV).x;"),
+)
+
+_cached: dict[str, Path | None] = {}
+
+
+def sapien_shader_root() -> Path:
+    """The ``vulkan_shader`` folder of the installed SAPIEN."""
+    import sapien
+
+    return Path(sapien.__file__).resolve().parent / "vulkan_shader"
+
+
+def cache_root() -> Path:
+    if os.environ.get("PZ_ACTIVETRACK_CACHE"):
+        return Path(os.environ["PZ_ACTIVETRACK_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "pz_activetrack"
+
+
+def derive_sources(minimal_dir: Path) -> dict[str, str] | None:
+    """The edited shader files ({name: text}), or None if an edit's anchor is missing."""
+    sources = {p.name: p.read_text() for p in sorted(minimal_dir.iterdir()) if p.is_file()}
+    for name, old, new in EDITS:
+        text = sources.get(name)
+        if text is None or text.count(old) != 1:
+            return None
+        sources[name] = text.replace(old, new)
+    return sources
+
+
+def mask_shader_dir() -> Path | None:
+    """The folder of the derived shader (made once per SAPIEN install), or None when the
+    installed ``minimal`` shader cannot be edited (see module docstring)."""
+    root = sapien_shader_root()
+    key = str(root)
+    if key in _cached:
+        return _cached[key]
+    sources = derive_sources(root / "minimal")
+    if sources is None:
+        warnings.warn("pz_activetrack: the installed SAPIEN's minimal shader differs from the one the target-mask "
+                      "shader is derived from; counting target pixels from the segmentation picture instead "
+                      "(same results, one readback more per step)", RuntimeWarning, stacklevel=2)
+        _cached[key] = None
+        return None
+    digest = hashlib.sha256()
+    for name in sorted(sources):
+        digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
+    for path in sorted((root / "common").iterdir()):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    home = cache_root() / "shaders" / digest.hexdigest()[:16]
+    if not (home / SHADER_NAME).is_dir():
+        home.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=home.parent))
+        try:
+            (staging / SHADER_NAME).mkdir()
+            for name, text in sources.items():
+                (staging / SHADER_NAME / name).write_text(text)
+            # the shaders include "../common/*.glsl"
+            shutil.copytree(root / "common", staging / "common")
+            try:
+                staging.rename(home)  # atomic: another process may have made it meanwhile
+            except OSError:
+                if not (home / SHADER_NAME).is_dir():
+                    raise
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+    _cached[key] = home / SHADER_NAME
+    return _cached[key]

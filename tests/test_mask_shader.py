@@ -1,0 +1,71 @@
+"""The target-mask shader: same images and same target-pixel counts as SAPIEN's
+``minimal`` shader with its segmentation picture, in one readback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pz_activetrack import mask_shader, setups
+
+
+def _play(setup: str, mask: bool, episodes: int, steps: int):
+    env = setups.make_parallel_env(setup, action_type="continuous", max_cycles=steps,
+                                   camera={"target_mask_in_alpha": mask})
+    rng = np.random.default_rng(3)
+    record = []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=100 + episode)
+        assert env._world._target_mask is mask
+        record.append((obs["tracker_0"].copy(),))
+        while env.agents:
+            actions = {"tracker_0": rng.uniform(-1, 1, 2).astype(np.float32),
+                       "target_0": rng.uniform(-1, 1, 2).astype(np.float32)}
+            obs, rewards, terms, truncs, infos = env.step(actions)
+            record.append((obs["tracker_0"].copy(), rewards["tracker_0"], terms["tracker_0"],
+                           truncs["tracker_0"], infos["tracker_0"]["target_pixels"]))
+    env.close()
+    return record
+
+
+@pytest.mark.parametrize("setup", ["setup1", "obstacles"])
+def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup):
+    with_mask = _play(setup, True, episodes=6, steps=60)
+    with_segmentation = _play(setup, False, episodes=6, steps=60)
+    assert len(with_mask) == len(with_segmentation)
+    pixels = []
+    for a, b in zip(with_mask, with_segmentation, strict=True):
+        assert np.array_equal(a[0], b[0])  # the camera image, bit for bit
+        assert a[1:] == b[1:]  # reward, termination, truncation, visible target pixels
+        pixels += a[4:]
+    # not vacuous: random driving loses the target (0 pixels) and sees it near and far
+    assert min(pixels) == 0 and max(pixels) > 300 and any(0 < p < 100 for p in pixels)
+
+
+def test_every_edit_finds_its_line_in_the_installed_sapien():
+    sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / "minimal")
+    assert sources is not None
+    assert "samplerTargetMask" in sources["composite0.frag"]
+    assert f"int {mask_shader.MASK_PROPERTY};" in sources["gbuffer.vert"]
+
+
+def test_changed_sapien_shader_falls_back_to_segmentation(tmp_path, monkeypatch):
+    fake = tmp_path / "vulkan_shader"
+    (fake / "minimal").mkdir(parents=True)
+    (fake / "common").mkdir()
+    for path in (mask_shader.sapien_shader_root() / "minimal").iterdir():
+        (fake / "minimal" / path.name).write_text(path.read_text().replace("outColor.a = color.a;", "outColor.a = 1;"))
+    monkeypatch.setattr(mask_shader, "sapien_shader_root", lambda: fake)
+    with pytest.warns(RuntimeWarning, match="segmentation picture instead"):
+        assert mask_shader.mask_shader_dir() is None
+
+
+def test_shader_folder_is_made_once_in_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("PZ_ACTIVETRACK_CACHE", str(tmp_path))
+    monkeypatch.setattr(mask_shader, "_cached", {})
+    first = mask_shader.mask_shader_dir()
+    assert first is not None and first.is_relative_to(tmp_path)
+    assert (first / "gbuffer.frag").is_file() and (first.parent / "common" / "lights.glsl").is_file()
+    monkeypatch.setattr(mask_shader, "_cached", {})
+    assert mask_shader.mask_shader_dir() == first
+    assert not [p for p in (tmp_path / "shaders").iterdir() if p.name.startswith(".staging")]
