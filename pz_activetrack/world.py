@@ -25,8 +25,8 @@ import numpy as np
 
 from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
-from .obstacles import sample_layout
 from .mask_shader import MASK_PROPERTY, mask_shader_dir
+from .obstacles import sample_layout
 from .rendering import get_renderer, set_camera_shader
 
 TRACKER = "tracker_0"
