@@ -18,7 +18,8 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **train-1 / train-2 / train-arenas-N**: PPO training throughput with the paper's
   settings (updates included) on 1 env in 1 process, 2 SuperSuit envs in 2 processes,
   and N arenas in one process (``TrainConfig.vec_backend="arenas"``), with the time per
-  1000 env steps spent in rollouts and in PPO updates (JSON);
+  1000 env steps spent in rollouts and in PPO updates (JSON); **train-bf16-...** the
+  same with bfloat16 CNNs (``TrainConfig.cnn_precision="bfloat16"``);
 
 and each part's peak resident memory (MB, its process and its workers). Prints a
 Markdown table and writes it with the raw numbers as JSON (``--out``).
@@ -38,8 +39,7 @@ from pathlib import Path
 import numpy as np
 
 PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-1", "arenas-2", "arenas-4", "arenas-8",
-         "train-1", "train-2", "train-arenas-2",
-         "train-arenas-4")
+         "train-1", "train-2", "train-arenas-2", "train-arenas-4", "train-bf16-1", "train-bf16-arenas-4")
 
 
 def floor_loop(shader: str):
@@ -176,7 +176,7 @@ def measure_arenas(num_envs: int, steps: int, warmup: int) -> dict:
     return {"steps_per_s": rate}
 
 
-def measure_train(n_envs: int, steps: int, backend: str = "supersuit") -> dict:
+def measure_train(n_envs: int, steps: int, backend: str = "supersuit", precision: str = "float32") -> dict:
     """PPO with the paper's settings (1000 env steps per rollout in all), updates included;
     SuperSuit copies in ``n_envs`` processes, or ``n_envs`` arenas in this process."""
     import dataclasses
@@ -187,7 +187,8 @@ def measure_train(n_envs: int, steps: int, backend: str = "supersuit") -> dict:
 
     seed_everything(0)
     n_cpus = n_envs if backend == "supersuit" else 1
-    cfg = dataclasses.replace(TrainConfig(), n_envs=n_envs, n_cpus=n_cpus, n_steps=1000 // n_envs, vec_backend=backend)
+    cfg = dataclasses.replace(TrainConfig(), n_envs=n_envs, n_cpus=n_cpus, n_steps=1000 // n_envs, vec_backend=backend,
+                              cnn_precision=precision)
     venv = make_vec_env(cfg.setup, cfg.env_kwargs(), n_envs, n_cpus, seed=0, backend=backend)
     model = build_model(cfg, venv, None)
     model.learn(1000)  # warm-up: one rollout and one update
@@ -221,10 +222,10 @@ def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int) 
         result = measure_supersuit(int(part.split("-")[1]), steps, warmup)
     elif part.startswith("arenas-"):
         result = measure_arenas(int(part.split("-")[1]), steps, warmup)
-    elif part.startswith("train-arenas-"):
-        result = measure_train(int(part.split("-")[2]), train_steps, backend="arenas")
-    elif part.startswith("train-"):
-        result = measure_train(int(part.split("-")[1]), train_steps)
+    elif part.startswith("train-"):  # train[-bf16][-arenas]-N
+        words = part.split("-")
+        result = measure_train(int(words[-1]), train_steps, backend="arenas" if "arenas" in words else "supersuit",
+                               precision="bfloat16" if "bf16" in words else "float32")
     else:
         raise ValueError(f"unknown part {part!r}; choose from {PARTS}")
     peak_kb = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -7,7 +7,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from .config import NORMALIZATIONS, TrainConfig
+from .config import CNN_PRECISIONS, NORMALIZATIONS, TrainConfig
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, bool, dict]:
@@ -33,7 +33,10 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, 
     p.add_argument("--frame-stack", type=int, default=defaults.frame_stack)
     p.add_argument("--device", default=defaults.device, help="auto, cpu or cuda")
     p.add_argument("--torch-threads", type=int, default=defaults.torch_threads,
-                   help="torch CPU threads per process (0: torch default)")
+                   help="torch CPU threads per process (0: one per core; 1 when trainings run side by side)")
+    p.add_argument("--cnn-precision", default=defaults.cnn_precision, choices=CNN_PRECISIONS,
+                   help="CNN arithmetic: float32, bfloat16 (autocast; ~2x faster updates on CPUs with AMX), "
+                        "or auto (bfloat16 where the device runs it in hardware)")
     p.add_argument("--checkpoint-every", type=int, default=defaults.checkpoint_every_steps, help="env steps")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/<setup>_<action>_<reward>)")
     p.add_argument("--resume", action="store_true",
@@ -48,7 +51,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, 
         timesteps=a.timesteps, seed=a.seed, n_envs=a.n_envs, n_cpus=a.n_cpus, n_steps=a.n_steps,
         vec_backend=a.vec_backend,
         reward_normalization=a.reward_normalization, frame_stack=a.frame_stack, device=a.device,
-        torch_threads=a.torch_threads,
+        torch_threads=a.torch_threads, cnn_precision=a.cnn_precision,
         checkpoint_every_steps=a.checkpoint_every,
     )
     out = a.out or Path("runs") / f"{cfg.setup}_{cfg.action_type}_{cfg.reward}"

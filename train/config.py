@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 NORMALIZATIONS = ("auto", "minmax", "vecnormalize", "none")
+CNN_PRECISIONS = ("float32", "bfloat16", "auto")
 PAPER_GAMMA_GRID = (0.01, 0.25, 0.5, 0.75, 0.99)  # [paper] validated per reward
 
 
@@ -51,11 +52,15 @@ class TrainConfig:
     reward_normalization: str = "auto"
     frame_stack: int = 1  # >1 stacks the last k camera frames (SuperSuit frame_stack_v1)
     device: str = "auto"  # "auto": CUDA when available, else CPU
-    # torch CPU threads per training process (0: torch's default, one per core). On the
-    # 2-core machines here two trainings side by side ran at ~10 env steps/s each with
-    # torch's default of 2 threads (oversubscribed with the renderer's threads) and at
-    # ~95 each with 1 thread (and LP_NUM_THREADS=1 for lavapipe).
-    torch_threads: int = 1
+    # torch CPU threads per training process (0: torch's default, one per core). One
+    # training alone: 0 (the PPO update takes 4.6 s per 1000 env steps with 2 threads,
+    # 8.0 s with 1 on the 2-core machines here). Two trainings side by side: 1 each (with
+    # torch's default they oversubscribe the cores: ~10 env steps/s each in session 1).
+    torch_threads: int = 0
+    # The CNNs' arithmetic: "float32" (as the shipped trackers were trained), "bfloat16"
+    # (autocast, train.network.use_bfloat16: about half the update time on CPUs with
+    # AMX / AVX512-BF16), or "auto" (bfloat16 where the device runs it in hardware).
+    cnn_precision: str = "float32"
     checkpoint_every_steps: int = 5000
     env_overrides: dict[str, Any] = field(default_factory=dict)  # EnvConfig fields
     # The target instead of the setup's scripted one (an eval.targets spec: a scripted
@@ -78,6 +83,7 @@ class TrainConfig:
         need(self.action_type in ACTION_TYPES, f"action_type must be one of {ACTION_TYPES}")
         need(self.reward in REWARD_TYPES, f"reward must be one of {REWARD_TYPES}")
         need(self.vec_backend in ("supersuit", "arenas"), "vec_backend must be 'supersuit' or 'arenas'")
+        need(self.cnn_precision in CNN_PRECISIONS, f"cnn_precision must be one of {CNN_PRECISIONS}")
         need(self.reward_normalization in NORMALIZATIONS, f"reward_normalization must be one of {NORMALIZATIONS}")
         need(0.0 <= self.gamma <= 1.0, f"gamma must be in [0, 1], got {self.gamma}")
         need(self.episodes >= 1, "episodes must be >= 1")

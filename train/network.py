@@ -13,6 +13,12 @@ the critic's last layer is the value. Layer sizes are not given in the paper; ou
     conv 3x3/1, 32 -> ReLU -> avgpool 2   -> 32x4x4 = 512
     fc 256 -> ReLU -> fc 64 -> ReLU -> fc out
 
+Precision: :func:`use_bfloat16` makes a policy's two CNNs compute in bfloat16 (autocast,
+with channels-last weights and inputs; their outputs and the MLPs stay float32). On
+CPUs with AMX / AVX512-BF16 this halves the PPO update time (README, Performance);
+it is a training-time setting (``TrainConfig.cnn_precision``) and is not saved with
+the model: a loaded model computes in float32 unless it is switched on again.
+
 Table I gives the actor and the critic their own learning rates (1e-4 / 3e-4). SB3 has
 one optimizer per policy, so :class:`TrackerPolicy` builds it with two parameter groups,
 and :class:`train.ppo.TrackerPPO` keeps each group at its own rate.
@@ -44,9 +50,33 @@ class PaperCNN(BaseFeaturesExtractor):
             n_flat = convs(th.zeros(1, *observation_space.shape)).shape[1]
         super().__init__(observation_space, n_flat)
         self.convs = convs
+        self.bfloat16 = False  # see use_bfloat16
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
-        return self.convs(observations)
+        if not self.bfloat16:
+            return self.convs(observations)
+        observations = observations.contiguous(memory_format=th.channels_last)
+        with th.autocast(observations.device.type, dtype=th.bfloat16):
+            return self.convs(observations).float()
+
+
+def bfloat16_is_fast(device: str | th.device) -> bool:
+    """True where bfloat16 convolutions run in hardware: a CUDA GPU that supports them,
+    or a CPU with AMX or AVX512-BF16 (e.g. Intel Sapphire Rapids and later)."""
+    device = th.device(device)
+    if device.type == "cuda":
+        return th.cuda.is_bf16_supported()
+    if device.type == "cpu":
+        return bool(th.cpu._is_amx_tile_supported() or th.cpu._is_avx512_bf16_supported())
+    return False
+
+
+def use_bfloat16(policy: ActorCriticPolicy, on: bool = True) -> None:
+    """Switch the policy's CNN feature extractors to bfloat16 autocast (or back)."""
+    for module in policy.modules():
+        if isinstance(module, PaperCNN):
+            module.bfloat16 = on
+            module.convs.to(memory_format=th.channels_last if on else th.contiguous_format)
 
 
 class TrackerPolicy(ActorCriticPolicy):

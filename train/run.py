@@ -32,7 +32,7 @@ from pz_activetrack.atomic import atomic_output, write_json_atomic, write_text_a
 
 from .config import TrainConfig
 from .envs import make_vec_env
-from .network import TrackerPolicy
+from .network import TrackerPolicy, bfloat16_is_fast, use_bfloat16
 from .ppo import TrackerPPO
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,7 +173,7 @@ def _truncate_episode_log(path: Path, episodes: int) -> None:
 
 
 def build_model(cfg: TrainConfig, venv, tensorboard_log: str | None) -> TrackerPPO:
-    return TrackerPPO(
+    model = TrackerPPO(
         TrackerPolicy, venv,
         minmax_rewards=cfg.minmax_rewards,
         learning_rate=cfg.actor_lr,  # unused for the groups (see TrackerPPO), kept for SB3
@@ -183,6 +183,14 @@ def build_model(cfg: TrainConfig, venv, tensorboard_log: str | None) -> TrackerP
         policy_kwargs={"actor_lr": cfg.actor_lr, "critic_lr": cfg.critic_lr},
         device=resolve_device(cfg.device), verbose=0,
     )
+    apply_precision(cfg, model)
+    return model
+
+
+def apply_precision(cfg: TrainConfig, model: TrackerPPO) -> None:
+    """bfloat16 CNNs if ``cfg.cnn_precision`` asks for them (not saved with the model)."""
+    if cfg.cnn_precision == "bfloat16" or (cfg.cnn_precision == "auto" and bfloat16_is_fast(model.device)):
+        use_bfloat16(model.policy)
 
 
 def _load_weights(model: TrackerPPO, path: str) -> None:
@@ -250,6 +258,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         if cfg.vecnormalize and (out / "checkpoints" / "vecnormalize.pkl").exists():
             venv = VecNormalize.load(str(out / "checkpoints" / "vecnormalize.pkl"), venv.venv)
         model = TrackerPPO.load(last, env=venv, device=resolve_device(cfg.device))
+        apply_precision(cfg, model)
     else:
         write_config(cfg, out)
         model = build_model(cfg, venv, tensorboard_log=None)
