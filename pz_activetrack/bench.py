@@ -244,20 +244,26 @@ def _in_child(part: str, args) -> dict:
 
 def to_markdown(rows: list[dict], device: str) -> str:
     floor = next((r["floor_steps_per_s"] for r in rows if r["part"] == "minimal" and "error" not in r), None)
+    import os
+
     lines = [f"Machine: {platform.machine()}, {_cores()} cores, Python {platform.python_version()}, "
-             f"Vulkan device: {device}", "",
-             "| part | steps/s | / floor (minimal) | floor steps/s (same process) | reset (ms) | peak RSS (MB) |",
-             "|---|---|---|---|---|---|"]
+             f"Vulkan device: {device}, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '0 (pz_activetrack default)')}",
+             "",
+             "| part | steps/s | / floor (minimal) | floor steps/s (same process) | reset (ms) | peak RSS (MB) "
+             "| PPO update + rollout (s per 1000 steps) |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['part']} | failed: {r['error']} | | | | |")
+            lines.append(f"| {r['part']} | failed: {r['error']} | | | | | |")
             continue
         ratio = r.get("ratio_to_floor") or (r["steps_per_s"] / floor if floor else None)
         ratio_s = "" if ratio is None else f"{ratio:.2f}"
         floor_s = f"{r['floor_steps_per_s']:.0f}" if "floor_steps_per_s" in r else ""
         reset_s = f"{r['reset_ms']:.2f}" if "reset_ms" in r else ""
+        split_s = (f"{r['update_s_per_1000_steps']:.1f} + {r['rollout_s_per_1000_steps']:.1f}"
+                   if "update_s_per_1000_steps" in r else "")
         lines.append(f"| {r['part']} | {r['steps_per_s']:.0f} | {ratio_s} | {floor_s} | {reset_s} | "
-                     f"{r['peak_rss_mb']:.0f} |")
+                     f"{r['peak_rss_mb']:.0f} | {split_s} |")
     return "\n".join(lines)
 
 

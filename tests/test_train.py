@@ -271,3 +271,37 @@ def test_multiprocess_vec_env_after_sapien_init_is_a_clear_error():
     with pytest.raises(RuntimeError, match="fork"):
         make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, n_cpus=2)
     env.close()
+
+
+def test_bfloat16_cnns_are_close_to_float32_and_not_saved(tmp_path, monkeypatch):
+    from train import network
+
+    obs_space = spaces.Box(0, 255, (3, 64, 64), np.uint8)
+    policy = TrackerPolicy(obs_space, spaces.Discrete(25), lambda _: 1e-4)
+    x = th.rand(8, 3, 64, 64)
+    with th.no_grad():
+        exact = policy.pi_features_extractor(x)
+        network.use_bfloat16(policy)
+        assert policy.pi_features_extractor.bfloat16 and policy.vf_features_extractor.bfloat16
+        approx = policy.pi_features_extractor(x)
+        assert approx.dtype == th.float32 and not th.equal(approx, exact)
+        # bfloat16 keeps 8 significant bits: features agree to ~1 % of their scale
+        assert (approx - exact).abs().max() <= 0.02 * exact.abs().max()
+        network.use_bfloat16(policy, on=False)
+        assert th.equal(policy.pi_features_extractor(x), exact)
+
+    with pytest.raises(ValueError, match="cnn_precision"):
+        TrainConfig(cnn_precision="float16")
+    cfg = TrainConfig(**TINY, timesteps=64, cnn_precision="bfloat16")
+    model_path = train(cfg, tmp_path / "run", progress=False)
+    loaded = TrackerPPO.load(model_path)  # a loaded model computes in float32 (eval)
+    assert not loaded.policy.pi_features_extractor.bfloat16
+    action, _ = loaded.predict(np.zeros((64, 64, 3), np.uint8), deterministic=True)
+    assert 0 <= int(action) < loaded.action_space.n
+    # "auto" follows the hardware check
+    monkeypatch.setattr(network, "bfloat16_is_fast", lambda device: False)
+    monkeypatch.setattr("train.run.bfloat16_is_fast", lambda device: False)
+    venv = make_vec_env("setup1", {"action_type": "discrete"}, 1, 1, seed=0)
+    auto = build_model(TrainConfig(**TINY, cnn_precision="auto"), venv, None)
+    assert not auto.policy.pi_features_extractor.bfloat16
+    venv.close()
