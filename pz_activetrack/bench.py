@@ -246,8 +246,9 @@ def to_markdown(rows: list[dict], device: str) -> str:
     floor = next((r["floor_steps_per_s"] for r in rows if r["part"] == "minimal" and "error" not in r), None)
     import os
 
+    threads = os.environ.get("LP_NUM_THREADS", "0 (pz_activetrack default)")
     lines = [f"Machine: {platform.machine()}, {_cores()} cores, Python {platform.python_version()}, "
-             f"Vulkan device: {device}, LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', '0 (pz_activetrack default)')}",
+             f"Vulkan device: {device}, LP_NUM_THREADS={threads}",
              "",
              "| part | steps/s | / floor (minimal) | floor steps/s (same process) | reset (ms) | peak RSS (MB) "
              "| PPO update + rollout (s per 1000 steps) |",
