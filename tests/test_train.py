@@ -305,3 +305,27 @@ def test_bfloat16_cnns_are_close_to_float32_and_not_saved(tmp_path, monkeypatch)
     auto = build_model(TrainConfig(**TINY, cnn_precision="auto"), venv, None)
     assert not auto.policy.pi_features_extractor.bfloat16
     venv.close()
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "sched_setaffinity"), reason="Linux only")
+def test_supersuit_workers_are_pinned_to_their_own_cores():
+    import os
+
+    venv = make_vec_env("setup1", {"action_type": "discrete", "max_cycles": 5}, n_envs=2, n_cpus=2, seed=0)
+    try:
+        venv.reset()
+        cores = sorted(os.sched_getaffinity(0))
+        pids = [proc.pid for proc in venv.venv.procs]
+        for i, pid in enumerate(pids):
+            threads = os.listdir(f"/proc/{pid}/task")
+            assert len(threads) >= 2  # the env's thread and the renderer's
+            assert all(os.sched_getaffinity(int(t)) == {cores[i % len(cores)]} for t in threads)
+        venv.step(np.zeros(2, dtype=np.int64))  # still steps
+    finally:
+        venv.close()
+    unpinned = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, n_cpus=2, seed=0, pin_workers=False)
+    try:
+        unpinned.reset()
+        assert all(os.sched_getaffinity(p.pid) == set(cores) for p in unpinned.venv.procs)
+    finally:
+        unpinned.close()

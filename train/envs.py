@@ -26,6 +26,8 @@ Fixes for known traps of SuperSuit 3.11 + SB3 2.9, each tested in ``tests/test_t
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
@@ -37,9 +39,10 @@ from pz_activetrack.world import TRACKER
 class SeededSB3VecEnv(SB3VecEnvWrapper):
     """SuperSuit's SB3 adapter with seeding, boolean dones and truncation infos."""
 
-    def __init__(self, venv, seed: int | None = None) -> None:
+    def __init__(self, venv, seed: int | None = None, pin_pids: list[int] | None = None) -> None:
         super().__init__(venv)
         self._pending_seed = seed
+        self._pin_pids = pin_pids or []  # worker processes to pin to cores after each reset
 
     def seed(self, seed: int | None = None):
         """Store the seed for the next reset (SB3's VecEnv convention)."""
@@ -50,6 +53,8 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
         seed = self._pending_seed if seed is None else seed
         self._pending_seed = None
         observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+        if self._pin_pids:  # after the workers' first reset their renderer threads exist
+            pin_to_cores(self._pin_pids)
         return observations
 
     def step_wait(self):
@@ -133,10 +138,12 @@ def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1
 
 
 def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
-                 frame_stack: int = 1, target: str | None = None, backend: str = "supersuit"):
+                 frame_stack: int = 1, target: str | None = None, backend: str = "supersuit",
+                 pin_workers: bool = True):
     """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring);
     ``backend="arenas"``: the copies as arenas of one :class:`VectorTrackingEnv` in this
-    process (same episodes as SuperSuit's copies, renders overlapped; no frame stacking)."""
+    process (same episodes as SuperSuit's copies, renders overlapped; no frame stacking).
+    ``pin_workers``: with several processes, pin each to its own core (:func:`pin_to_cores`)."""
     import supersuit as ss
 
     from eval.targets import make_target, target_env_kwargs
@@ -165,4 +172,27 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
     assert env.possible_agents == [TRACKER]
     vec = ss.pettingzoo_env_to_vec_env_v1(env)
     sb3 = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=n_cpus, base_class="stable_baselines3")
-    return SeededSB3VecEnv(sb3.venv, seed=seed)
+    pids = [proc.pid for proc in getattr(sb3.venv, "procs", [])] if pin_workers else []
+    return SeededSB3VecEnv(sb3.venv, seed=seed, pin_pids=pids)
+
+
+def pin_to_cores(pids: list[int]) -> None:
+    """Pin each thread of worker process ``i`` to core ``i`` modulo the cores this
+    process may use (threads the driver starts later may not inherit it: the vector env
+    pins again after every reset).
+
+    Each worker steps its env in its main thread and renders in the Vulkan driver's
+    queue thread, one handing over to the other every step. Left to the scheduler, the
+    threads of two workers migrate between the two cores and wait for each other; pinned,
+    2 SuperSuit workers gave ~15 % more env steps/s on the 2-core machines here (README,
+    Performance). Linux only; elsewhere (or if a worker has exited) nothing happens.
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return
+    cores = sorted(os.sched_getaffinity(0))
+    for i, pid in enumerate(pids):
+        try:
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                os.sched_setaffinity(int(tid), {cores[i % len(cores)]})
+        except OSError:
+            continue
