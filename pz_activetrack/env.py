@@ -326,19 +326,29 @@ class ActiveTrackingEnv(ParallelEnv):
         return speeds
 
     def _discrete_levels(self, agent: str, action: Any) -> tuple[float, float]:
-        value = np.asarray(action)
         n = self._action_spaces[agent].n
-        if value.size != 1 or value.dtype.kind not in "iu":
-            raise InvalidActionError(
-                f"action for {agent} must be one integer in [0, {n}) (Discrete({n})), got {action!r}"
-            )
-        index = int(value.reshape(()))
+        if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
+            index = int(action)  # the common case, without NumPy calls
+        else:
+            value = np.asarray(action)
+            if value.size != 1 or value.dtype.kind not in "iu":
+                raise InvalidActionError(
+                    f"action for {agent} must be one integer in [0, {n}) (Discrete({n})), got {action!r}"
+                )
+            index = int(value.reshape(()))
         if not 0 <= index < n:
             raise InvalidActionError(f"action for {agent} is {index}, outside Discrete({n}) = [0, {n - 1}]")
         levels, k = self.config.wheel_speed_levels, self.config.discrete_k
         return index // levels / k - 1.0, index % levels / k - 1.0
 
     def _box_fractions(self, agent: str, action: Any) -> tuple[float, float]:
+        high = float(self._action_spaces[agent].high[0])
+        if isinstance(action, np.ndarray) and action.shape == (2,) and action.dtype.kind == "f":
+            # the common case, checked without small-array NumPy calls (same numbers)
+            left, right = action.tolist()
+            if (math.isfinite(left) and math.isfinite(right)
+                    and (self.config.clip_actions or max(abs(left), abs(right)) <= high + _BOX_TOLERANCE)):
+                return min(max(left, -high), high), min(max(right, -high), high)
         try:
             value = np.asarray(action, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -349,7 +359,6 @@ class ActiveTrackingEnv(ParallelEnv):
             )
         if not np.isfinite(value).all():
             raise InvalidActionError(f"action for {agent} contains NaN or inf: {value.tolist()}")
-        high = float(self._action_spaces[agent].high[0])
         if np.abs(value).max() > high + _BOX_TOLERANCE and not self.config.clip_actions:
             raise InvalidActionError(
                 f"action for {agent} = {value.tolist()} is outside Box({-high:g}, {high:g}): actions are wheel "

@@ -159,7 +159,7 @@ class Epuck:
     def apply_drive(self, dt_s: float) -> None:
         """Set body velocities for the next physics sub-step of length ``dt_s``."""
         v, omega = body_velocity(*self.wheel_speeds_rad_s, self.spec)
-        q = self.entity.get_pose().q  # a pure rotation about z: roll and pitch are locked
-        yaw_mid = 2.0 * math.atan2(q[3], q[0]) + omega * dt_s / 2.0
+        qw, _, _, qz = self.entity.get_pose().q.tolist()  # a pure rotation about z: roll, pitch locked
+        yaw_mid = 2.0 * math.atan2(qz, qw) + omega * dt_s / 2.0
         self.body.set_linear_velocity([v * math.cos(yaw_mid), v * math.sin(yaw_mid), 0.0])
         self.body.set_angular_velocity([0.0, 0.0, omega])
