@@ -78,8 +78,9 @@ All drawn from the generator seeded by ``reset(seed=...)``.
 ## Episode end
 
 * Termination (both agents): the tracker has lost the target, judged from its own
-  camera: fewer than ``lost_min_pixels`` (8) target pixels are visible in SAPIEN's
-  segmentation for ``lost_patience_steps`` (1) consecutive steps, whether the target
+  camera: fewer than ``lost_min_pixels`` (8) target pixels are visible (counted from
+  the target mask the ``minimal`` shader writes into the colour alpha, or from SAPIEN's
+  segmentation picture: same count) for ``lost_patience_steps`` (1) consecutive steps, whether the target
   left the field of view, got too far (~1.3 m at 64 x 64) or is hidden behind an
   obstacle.
 * Truncation (both agents): ``max_cycles`` (1000) steps.
@@ -103,7 +104,9 @@ tracker's view inset; ``"human"`` opens SAPIEN's viewer (needs a display).
 
 * v0: initial release (SAPIEN 3.0, PettingZoo 1.27). Later additions keep v0's defaults
   (same episodes for the same seed): ``target_max_wheel_fraction`` and the target's
-  reward shaping ``target_reward`` (both neutral by default).
+  reward shaping ``target_reward`` (both neutral by default), and
+  ``CameraConfig.target_mask_in_alpha`` (on by default: the same images and pixel
+  counts in one readback per step).
 """
 
 from __future__ import annotations
