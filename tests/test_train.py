@@ -307,25 +307,36 @@ def test_bfloat16_cnns_are_close_to_float32_and_not_saved(tmp_path, monkeypatch)
     venv.close()
 
 
+_PIN_PROBE = """
+import json, os, sys
+import numpy as np
+from train.envs import make_vec_env
+result = {"cores": sorted(os.sched_getaffinity(0))}
+for pin in (True, False):
+    venv = make_vec_env("setup1", {"action_type": "discrete", "max_cycles": 5}, n_envs=2, n_cpus=2, seed=0,
+                        pin_workers=pin)
+    venv.reset()
+    venv.step(np.zeros(2, dtype=np.int64))
+    result[str(pin)] = [[sorted(os.sched_getaffinity(int(t))) for t in os.listdir(f"/proc/{p.pid}/task")]
+                        for p in venv.venv.procs]
+    venv.close()
+print(json.dumps(result))
+"""
+
+
 @pytest.mark.skipif(not hasattr(__import__("os"), "sched_setaffinity"), reason="Linux only")
 def test_supersuit_workers_are_pinned_to_their_own_cores():
-    import os
+    # in a fresh process: SuperSuit forks, and this process may already have a renderer
+    import subprocess
+    import sys
+    from pathlib import Path
 
-    venv = make_vec_env("setup1", {"action_type": "discrete", "max_cycles": 5}, n_envs=2, n_cpus=2, seed=0)
-    try:
-        venv.reset()
-        cores = sorted(os.sched_getaffinity(0))
-        pids = [proc.pid for proc in venv.venv.procs]
-        for i, pid in enumerate(pids):
-            threads = os.listdir(f"/proc/{pid}/task")
-            assert len(threads) >= 2  # the env's thread and the renderer's
-            assert all(os.sched_getaffinity(int(t)) == {cores[i % len(cores)]} for t in threads)
-        venv.step(np.zeros(2, dtype=np.int64))  # still steps
-    finally:
-        venv.close()
-    unpinned = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=2, n_cpus=2, seed=0, pin_workers=False)
-    try:
-        unpinned.reset()
-        assert all(os.sched_getaffinity(p.pid) == set(cores) for p in unpinned.venv.procs)
-    finally:
-        unpinned.close()
+    done = subprocess.run([sys.executable, "-c", _PIN_PROBE], capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    cores = result["cores"]
+    for i, threads in enumerate(result["True"]):
+        assert len(threads) >= 2  # the env's thread and the renderer's
+        assert all(t == [cores[i % len(cores)]] for t in threads)
+    assert all(threads[0] == cores for threads in result["False"])
