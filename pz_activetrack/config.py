@@ -116,10 +116,10 @@ class CameraConfig:
     # texture, the robots' colours and simple diffuse shading: enough to learn from. The
     # background above the horizon is black with it, grey with "default".
     shader: Shader = "minimal"
-    # With "minimal": count the target's pixels (lost-target rule) from a mask that a
-    # derived shader writes into the colour picture's alpha, one readback per step
+    # Count the target's pixels (lost-target rule) from a mask that a shader derived
+    # from the chosen one writes into the colour picture's alpha: one readback per step
     # instead of two; same image, same counts (pz_activetrack.mask_shader, tested).
-    # False reads SAPIEN's segmentation picture as with "default".
+    # False reads SAPIEN's segmentation picture.
     target_mask_in_alpha: bool = True
 
     def __post_init__(self) -> None:

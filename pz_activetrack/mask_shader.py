@@ -1,26 +1,25 @@
-"""SAPIEN's ``minimal`` camera shader with the target's mask in the colour alpha.
+"""SAPIEN's camera shaders with the target's mask in the colour alpha.
 
 The lost-target rule counts the target's pixels in the tracker's camera. Read from
 SAPIEN's segmentation picture, that is a second readback per step (a 64 x 64 x 4 int32
-picture) on top of the colour picture. With this shader the one colour readback
-carries both: the RGB channels are exactly those of SAPIEN's ``minimal`` shader, and
-the alpha channel is 255 on pixels of render bodies whose ``targetMask`` property is
-1 (the target e-puck, set by :mod:`pz_activetrack.world`) and 0 elsewhere. Both
-equalities (image and pixel count against the segmentation picture) are tested over
-many placements in ``tests/test_mask_shader.py``.
+picture) on top of the colour picture. With these shaders the one colour readback
+carries both: the RGB channels are exactly those of SAPIEN's ``minimal`` (or
+``default``) shader, and the alpha channel is 255 on pixels of render bodies whose
+``targetMask`` property is 1 (the target e-puck, set by :mod:`pz_activetrack.world`)
+and 0 elsewhere. Both equalities (image and pixel count against the segmentation
+picture) are tested over random episodes in ``tests/test_mask_shader.py``.
 
-The shader is not a copy kept in this repository: :func:`mask_shader_dir` derives it
-from the ``minimal`` shader of the SAPIEN that is installed, by three small edits
-(:data:`EDITS`), into a cache folder (``$PZ_ACTIVETRACK_CACHE``, else
-``$XDG_CACHE_HOME/pz_activetrack``, else ``~/.cache/pz_activetrack``). If the installed
-shader no longer contains the lines the edits expect (another SAPIEN version), it
-returns ``None`` and the world reads the segmentation picture instead (same results,
-one readback more), with a warning.
+The shaders are not copies kept in this repository: :func:`mask_shader_dir` derives one
+from the shader of the SAPIEN that is installed, by the few edits in :data:`EDITS`,
+into a cache folder (``$PZ_ACTIVETRACK_CACHE``, else ``$XDG_CACHE_HOME/pz_activetrack``,
+else ``~/.cache/pz_activetrack``). If the installed shader no longer contains the lines
+the edits expect (another SAPIEN version), it returns ``None`` and the world reads the
+segmentation picture instead (same results, one readback more), with a warning.
 
-How the mask travels: the G-buffer pass writes ``albedo.a + 2 * targetMask`` into the
-alpha of its float32 ``ColorRaw`` target; the composite pass splits it back into the
-coverage (``alpha - 2 * mask``, used exactly as SAPIEN uses the alpha to blend with the
-background) and the mask, which it writes as the output alpha.
+How the mask travels: the G-buffer pass gets one more output, ``TargetMask`` (a
+``targetMask`` field added to the per-object uniform block, which SAPIEN fills from
+``RenderBodyComponent.set_property``); the composite pass samples it and writes it as
+the output alpha (which nothing else uses: SAPIEN's own alpha there is coverage).
 """
 
 from __future__ import annotations
@@ -33,32 +32,55 @@ import warnings
 from pathlib import Path
 
 MASK_PROPERTY = "targetMask"  # int in the shader's ObjectDataBuffer: 1 = count these pixels
-SHADER_NAME = "minimal_target_mask"
+SHADER_NAME = "target_mask"  # the folder; its parent holds "common" for the includes
 
 _OBJECT_BUFFER = "  float transparency;\n  int shadeFlat;\n} objectDataBuffer;"
 _OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_PROPERTY};\n}} objectDataBuffer;"
 
-# (file, line(s) in SAPIEN's minimal shader, replacement)
-EDITS: tuple[tuple[str, str, str], ...] = (
-    ("gbuffer.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
-    ("gbuffer.frag", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
-    ("gbuffer.frag",
-     "layout(location = 1) out ivec4 outPositionSegmentation;",
-     "layout(location = 1) out ivec4 outPositionSegmentation;\n"
-     "layout(location = 2) out vec4 outTargetMask;"),
-    ("gbuffer.frag",
-     "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
-     "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);\n"
-     f"  outTargetMask = vec4(vec3(float(objectDataBuffer.{MASK_PROPERTY} != 0)), 1.0);"),
-    ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
-    ("composite0.frag",
-     "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;",
-     "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;\n"
-     "layout(set = 0, binding = 2) uniform sampler2D samplerTargetMask;"),
-    ("composite0.frag",
-     "  outColor.a = color.a;",
-     "  outColor.a = texture(samplerTargetMask, inUV).x;"),
-)
+_MASK_OUTPUT = f"  outTargetMask = vec4(vec3(float(objectDataBuffer.{MASK_PROPERTY} != 0)), 1.0);"
+
+# Per base shader: (file, line(s) in SAPIEN's shader, replacement). The G-buffer pass
+# gets a third output, TargetMask (1 on the target's fragments, 0 elsewhere; the
+# background stays cleared to 0), and the composite pass writes it as the colour alpha.
+EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
+    "minimal": (
+        ("gbuffer.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+        ("gbuffer.frag", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+        ("gbuffer.frag",
+         "layout(location = 1) out ivec4 outPositionSegmentation;",
+         "layout(location = 1) out ivec4 outPositionSegmentation;\n"
+         "layout(location = 2) out vec4 outTargetMask;"),
+        ("gbuffer.frag",
+         "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
+         "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);\n" + _MASK_OUTPUT),
+        ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
+        ("composite0.frag",
+         "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;",
+         "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;\n"
+         "layout(set = 0, binding = 2) uniform sampler2D samplerTargetMask;"),
+        ("composite0.frag",
+         "  outColor.a = color.a;",
+         "  outColor.a = texture(samplerTargetMask, inUV).x;"),
+    ),
+    "default": (
+        ("object_set.glsl", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),  # included by every pass
+        ("gbuffer.frag",
+         "layout(location = 6) out vec4 outEmission;",
+         "layout(location = 6) out vec4 outEmission;\n"
+         "layout(location = 7) out vec4 outTargetMask;"),
+        ("gbuffer.frag",
+         "  outSegmentation = inSegmentation;",
+         "  outSegmentation = inSegmentation;\n" + _MASK_OUTPUT),
+        ("composite0.frag",
+         "layout(set = 0, binding = 7) uniform sampler2D samplerGbufferDepth;",
+         "layout(set = 0, binding = 7) uniform sampler2D samplerGbufferDepth;\n"
+         "layout(set = 0, binding = 8) uniform sampler2D samplerTargetMask;"),
+        ("composite0.frag",
+         "  outColor = clamp(outColor, vec4(0), vec4(1));",
+         "  outColor = clamp(outColor, vec4(0), vec4(1));\n"
+         "  outColor.a = texture(samplerTargetMask, inUV).x;"),
+    ),
+}
 
 _cached: dict[str, Path | None] = {}
 
@@ -77,10 +99,11 @@ def cache_root() -> Path:
     return Path(base) / "pz_activetrack"
 
 
-def derive_sources(minimal_dir: Path) -> dict[str, str] | None:
-    """The edited shader files ({name: text}), or None if an edit's anchor is missing."""
-    sources = {p.name: p.read_text() for p in sorted(minimal_dir.iterdir()) if p.is_file()}
-    for name, old, new in EDITS:
+def derive_sources(base_dir: Path, base: str = "minimal") -> dict[str, str] | None:
+    """The edited files ({name: text}) of SAPIEN's shader ``base`` in ``base_dir``, or
+    None if an edit's anchor is missing."""
+    sources = {p.name: p.read_text() for p in sorted(base_dir.iterdir()) if p.is_file()}
+    for name, old, new in EDITS[base]:
         text = sources.get(name)
         if text is None or text.count(old) != 1:
             return None
@@ -88,16 +111,17 @@ def derive_sources(minimal_dir: Path) -> dict[str, str] | None:
     return sources
 
 
-def mask_shader_dir() -> Path | None:
-    """The folder of the derived shader (made once per SAPIEN install), or None when the
-    installed ``minimal`` shader cannot be edited (see module docstring)."""
+def mask_shader_dir(base: str = "minimal") -> Path | None:
+    """The folder of the shader derived from SAPIEN's ``base`` ("minimal" or "default"),
+    made once per SAPIEN install, or None when the installed shader cannot be edited
+    (see module docstring)."""
     root = sapien_shader_root()
-    key = str(root)
+    key = f"{root}:{base}"
     if key in _cached:
         return _cached[key]
-    sources = derive_sources(root / "minimal")
+    sources = derive_sources(root / base, base)
     if sources is None:
-        warnings.warn("pz_activetrack: the installed SAPIEN's minimal shader differs from the one the target-mask "
+        warnings.warn(f"pz_activetrack: the installed SAPIEN's {base} shader differs from the one the target-mask "
                       "shader is derived from; counting target pixels from the segmentation picture instead "
                       "(same results, one readback more per step)", RuntimeWarning, stacklevel=2)
         _cached[key] = None
@@ -107,7 +131,7 @@ def mask_shader_dir() -> Path | None:
         digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
     for path in sorted((root / "common").iterdir()):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    home = cache_root() / "shaders" / digest.hexdigest()[:16]
+    home = cache_root() / "shaders" / f"{base}-{digest.hexdigest()[:16]}"
     if not (home / SHADER_NAME).is_dir():
         home.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=home.parent))

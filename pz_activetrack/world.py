@@ -89,7 +89,7 @@ class TrackingWorld:
             for o in obstacles
         )
         get_renderer()  # raises NoRenderingDeviceError with the setup command
-        mask_dir = mask_shader_dir() if cfg.camera.shader == "minimal" and cfg.camera.target_mask_in_alpha else None
+        mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None
         self._target_mask = mask_dir is not None
         set_camera_shader(str(mask_dir) if self._target_mask else cfg.camera.shader)
         scene = sapien.Scene()

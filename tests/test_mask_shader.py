@@ -9,9 +9,9 @@ import pytest
 from pz_activetrack import mask_shader, setups
 
 
-def _play(setup: str, mask: bool, episodes: int, steps: int):
+def _play(setup: str, mask: bool, episodes: int, steps: int, shader: str = "minimal"):
     env = setups.make_parallel_env(setup, action_type="continuous", max_cycles=steps,
-                                   camera={"target_mask_in_alpha": mask})
+                                   camera={"target_mask_in_alpha": mask, "shader": shader})
     rng = np.random.default_rng(3)
     record = []
     for episode in range(episodes):
@@ -28,10 +28,10 @@ def _play(setup: str, mask: bool, episodes: int, steps: int):
     return record
 
 
-@pytest.mark.parametrize("setup", ["setup1", "obstacles"])
-def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup):
-    with_mask = _play(setup, True, episodes=6, steps=60)
-    with_segmentation = _play(setup, False, episodes=6, steps=60)
+@pytest.mark.parametrize("setup, shader", [("setup1", "minimal"), ("obstacles", "minimal"), ("obstacles", "default")])
+def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup, shader):
+    with_mask = _play(setup, True, episodes=6, steps=60, shader=shader)
+    with_segmentation = _play(setup, False, episodes=6, steps=60, shader=shader)
     assert len(with_mask) == len(with_segmentation)
     pixels = []
     for a, b in zip(with_mask, with_segmentation, strict=True):
@@ -42,11 +42,13 @@ def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup):
     assert min(pixels) == 0 and max(pixels) > 300 and any(0 < p < 100 for p in pixels)
 
 
-def test_every_edit_finds_its_line_in_the_installed_sapien():
-    sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / "minimal")
+@pytest.mark.parametrize("base", ["minimal", "default"])
+def test_every_edit_finds_its_line_in_the_installed_sapien(base):
+    sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / base, base)
     assert sources is not None
-    assert "samplerTargetMask" in sources["composite0.frag"]
-    assert f"int {mask_shader.MASK_PROPERTY};" in sources["gbuffer.vert"]
+    assert "samplerTargetMask" in sources["composite0.frag"] and "outTargetMask =" in sources["gbuffer.frag"]
+    block = sources["gbuffer.vert" if base == "minimal" else "object_set.glsl"]
+    assert f"int {mask_shader.MASK_PROPERTY};" in block
 
 
 def test_changed_sapien_shader_falls_back_to_segmentation(tmp_path, monkeypatch):
