@@ -132,21 +132,33 @@ def mask_shader_dir(base: str = "minimal") -> Path | None:
     for path in sorted((root / "common").iterdir()):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     home = cache_root() / "shaders" / f"{base}-{digest.hexdigest()[:16]}"
-    if not (home / SHADER_NAME).is_dir():
-        home.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=home.parent))
-        try:
-            (staging / SHADER_NAME).mkdir()
-            for name, text in sources.items():
-                (staging / SHADER_NAME / name).write_text(text)
-            # the shaders include "../common/*.glsl"
-            shutil.copytree(root / "common", staging / "common")
-            try:
-                staging.rename(home)  # atomic: another process may have made it meanwhile
-            except OSError:
-                if not (home / SHADER_NAME).is_dir():
-                    raise
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
+    try:
+        _write_once(home, sources, root / "common")
+    except OSError as exc:
+        warnings.warn(f"pz_activetrack: cannot write the target-mask shader to {home} ({exc}); set "
+                      "PZ_ACTIVETRACK_CACHE to a writable folder. Counting target pixels from the segmentation "
+                      "picture instead (same results, one readback more per step)", RuntimeWarning, stacklevel=2)
+        _cached[key] = None
+        return None
     _cached[key] = home / SHADER_NAME
     return _cached[key]
+
+
+def _write_once(home: Path, sources: dict[str, str], common: Path) -> None:
+    """Write the shader folder (and the ``common`` folder it includes from) atomically."""
+    if (home / SHADER_NAME).is_dir():
+        return
+    home.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=home.parent))
+    try:
+        (staging / SHADER_NAME).mkdir()
+        for name, text in sources.items():
+            (staging / SHADER_NAME / name).write_text(text)
+        shutil.copytree(common, staging / "common")  # the shaders include "../common/*.glsl"
+        try:
+            staging.rename(home)  # atomic: another process may have made it meanwhile
+        except OSError:
+            if not (home / SHADER_NAME).is_dir():
+                raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

@@ -71,3 +71,12 @@ def test_shader_folder_is_made_once_in_the_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(mask_shader, "_cached", {})
     assert mask_shader.mask_shader_dir() == first
     assert not [p for p in (tmp_path / "shaders").iterdir() if p.name.startswith(".staging")]
+
+
+def test_unwritable_cache_falls_back_to_segmentation(tmp_path, monkeypatch):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("PZ_ACTIVETRACK_CACHE", str(blocker / "cache"))  # below a file: mkdir fails
+    monkeypatch.setattr(mask_shader, "_cached", {})
+    with pytest.warns(RuntimeWarning, match="PZ_ACTIVETRACK_CACHE"):
+        assert mask_shader.mask_shader_dir() is None
