@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import subprocess
@@ -150,28 +151,25 @@ def measure_supersuit(n_envs: int, steps: int, warmup: int) -> dict:
     from train.envs import make_vec_env
 
     venv = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=n_envs, n_cpus=n_envs, seed=0)
-    venv.reset()
-    pool = _action_pool(venv.action_space)
-
-    def step():
-        venv.step(np.array([pool[np.random.randint(1024)] for _ in range(n_envs)]))
-
-    rate = _timed(step, steps, warmup, per_call=n_envs)
-    venv.close()
-    return {"steps_per_s": rate}
+    return _vector_rate(venv, venv.action_space, n_envs, steps, warmup)
 
 
 def measure_arenas(num_envs: int, steps: int, warmup: int) -> dict:
     from .vector import VectorTrackingEnv
 
     venv = VectorTrackingEnv("setup1", num_envs=num_envs, seed=0)
+    return _vector_rate(venv, venv.single_action_space, num_envs, steps, warmup)
+
+
+def _vector_rate(venv, action_space, n_envs: int, steps: int, warmup: int) -> dict:
+    """Total env steps/s of a vector env stepped with random actions; closes it."""
     venv.reset()
-    pool = _action_pool(venv.single_action_space)
+    pool = _action_pool(action_space)
 
     def step():
-        venv.step([pool[np.random.randint(1024)] for _ in range(num_envs)])
+        venv.step(np.array([pool[np.random.randint(1024)] for _ in range(n_envs)]))
 
-    rate = _timed(step, steps, warmup, per_call=num_envs)
+    rate = _timed(step, steps, warmup, per_call=n_envs)
     venv.close()
     return {"steps_per_s": rate}
 
@@ -244,8 +242,6 @@ def _in_child(part: str, args) -> dict:
 
 def to_markdown(rows: list[dict], device: str) -> str:
     floor = next((r["floor_steps_per_s"] for r in rows if r["part"] == "minimal" and "error" not in r), None)
-    import os
-
     threads = os.environ.get("LP_NUM_THREADS", "0 (pz_activetrack default)")
     lines = [f"Machine: {platform.machine()}, {_cores()} cores, Python {platform.python_version()}, "
              f"Vulkan device: {device}, LP_NUM_THREADS={threads}",
@@ -269,8 +265,6 @@ def to_markdown(rows: list[dict], device: str) -> str:
 
 
 def _cores() -> int:
-    import os
-
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 

@@ -121,11 +121,8 @@ def mask_shader_dir(base: str = "minimal") -> Path | None:
         return _cached[key]
     sources = derive_sources(root / base, base)
     if sources is None:
-        warnings.warn(f"pz_activetrack: the installed SAPIEN's {base} shader differs from the one the target-mask "
-                      "shader is derived from; counting target pixels from the segmentation picture instead "
-                      "(same results, one readback more per step)", RuntimeWarning, stacklevel=2)
-        _cached[key] = None
-        return None
+        return _fall_back(key, f"the installed SAPIEN's {base} shader differs from the one the target-mask "
+                               "shader is derived from")
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
@@ -135,13 +132,17 @@ def mask_shader_dir(base: str = "minimal") -> Path | None:
     try:
         _write_once(home, sources, root / "common")
     except OSError as exc:
-        warnings.warn(f"pz_activetrack: cannot write the target-mask shader to {home} ({exc}); set "
-                      "PZ_ACTIVETRACK_CACHE to a writable folder. Counting target pixels from the segmentation "
-                      "picture instead (same results, one readback more per step)", RuntimeWarning, stacklevel=2)
-        _cached[key] = None
-        return None
+        return _fall_back(key, f"cannot write the target-mask shader to {home} ({exc}); set PZ_ACTIVETRACK_CACHE "
+                               "to a writable folder")
     _cached[key] = home / SHADER_NAME
     return _cached[key]
+
+
+def _fall_back(key: str, why: str) -> None:
+    """Warn that target pixels come from the segmentation picture, remember it, return None."""
+    warnings.warn(f"pz_activetrack: {why}; counting target pixels from the segmentation picture instead "
+                  "(same results, one readback more per step)", RuntimeWarning, stacklevel=3)
+    _cached[key] = None
 
 
 def _write_once(home: Path, sources: dict[str, str], common: Path) -> None:

@@ -7,7 +7,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from .config import CNN_PRECISIONS, NORMALIZATIONS, TrainConfig
+from .config import CNN_PRECISIONS, NORMALIZATIONS, VEC_BACKENDS, TrainConfig
 
 
 def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, bool, dict]:
@@ -26,7 +26,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[TrainConfig, Path, bool, 
     p.add_argument("--seed", type=int, default=defaults.seed)
     p.add_argument("--n-envs", type=int, default=defaults.n_envs, help="parallel env copies")
     p.add_argument("--n-cpus", type=int, default=defaults.n_cpus, help="processes for the env copies")
-    p.add_argument("--vec-backend", default=defaults.vec_backend, choices=["supersuit", "arenas"],
+    p.add_argument("--vec-backend", default=defaults.vec_backend, choices=VEC_BACKENDS,
                    help="env copies through SuperSuit, or as arenas in this process (renders overlapped)")
     p.add_argument("--n-steps", type=int, default=defaults.n_steps, help="steps per env per rollout")
     p.add_argument("--reward-normalization", default=defaults.reward_normalization, choices=NORMALIZATIONS)

@@ -16,6 +16,7 @@ from typing import Any
 
 NORMALIZATIONS = ("auto", "minmax", "vecnormalize", "none")
 CNN_PRECISIONS = ("float32", "bfloat16", "auto")
+VEC_BACKENDS = ("supersuit", "arenas")
 PAPER_GAMMA_GRID = (0.01, 0.25, 0.5, 0.75, 0.99)  # [paper] validated per reward
 
 
@@ -82,7 +83,7 @@ class TrainConfig:
         need(self.setup in SETUPS, f"setup must be one of {sorted(SETUPS)}, got {self.setup!r}")
         need(self.action_type in ACTION_TYPES, f"action_type must be one of {ACTION_TYPES}")
         need(self.reward in REWARD_TYPES, f"reward must be one of {REWARD_TYPES}")
-        need(self.vec_backend in ("supersuit", "arenas"), "vec_backend must be 'supersuit' or 'arenas'")
+        need(self.vec_backend in VEC_BACKENDS, f"vec_backend must be one of {VEC_BACKENDS}")
         need(self.cnn_precision in CNN_PRECISIONS, f"cnn_precision must be one of {CNN_PRECISIONS}")
         need(self.reward_normalization in NORMALIZATIONS, f"reward_normalization must be one of {NORMALIZATIONS}")
         need(0.0 <= self.gamma <= 1.0, f"gamma must be in [0, 1], got {self.gamma}")
