@@ -105,7 +105,7 @@ class TrackingWorld:
         self._poses: dict[str, tuple[float, float, float]] = {}  # this step's readings (see pose)
         self._distractor_seg_ids = np.zeros(0, np.int32)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
-        self._obstacle_circles: tuple[tuple[float, float, float], ...] = ()  # (x, y, bounding radius) m
+        self._obstacle_circles = np.zeros((3, 0))  # rows x, y, bounding radius (m); one column per obstacle
 
     # ------------------------------------------------------------------ building
     @property
@@ -128,11 +128,11 @@ class TrackingWorld:
         """Create the scene: light, floor, walls, obstacles, robots, camera."""
         cfg = self.config
         self.obstacles = obstacles
-        self._obstacle_circles = tuple(
-            (o.position_m[0], o.position_m[1],
-             math.hypot(o.size_m[0], o.size_m[1]) / 2 if o.shape == "box" else o.size_m[0] / 2)
-            for o in obstacles
-        )
+        self._obstacle_circles = np.array(
+            [(o.position_m[0], o.position_m[1],
+              math.hypot(o.size_m[0], o.size_m[1]) / 2 if o.shape == "box" else o.size_m[0] / 2)
+             for o in obstacles], np.float64,
+        ).reshape(-1, 3).T
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None
         self._target_mask = mask_dir is not None
@@ -525,7 +525,8 @@ class TrackingWorld:
 
     def _nothing_within(self, name: str, x: float, y: float, reach_m: float) -> bool:
         """True when no collider (wall, other robot, obstacle) can come within ``reach_m``
-        of the point (x, y): a conservative test on bounding circles."""
+        of the point (x, y): a conservative test on bounding circles. Only a shortcut (the
+        rays are cast whenever it says False), so rounding at its threshold changes no reading."""
         inner = self.config.world.arena_size_m / 2 - reach_m  # walls' inner faces at +-arena/2
         if abs(x) > inner or abs(y) > inner:
             return False
@@ -535,7 +536,8 @@ class TrackingWorld:
                 ox, oy, _ = self.pose(other)
                 if math.hypot(ox - x, oy - y) < reach_m + radius:
                     return False
-        return all(math.hypot(ox - x, oy - y) >= reach_m + r for ox, oy, r in self._obstacle_circles)
+        ox, oy, r = self._obstacle_circles  # one vector test: crowded levels have ~30 obstacles
+        return bool(np.all(np.hypot(ox - x, oy - y) >= reach_m + r))
 
     def touching(self, name_a: str, name_b: str, tolerance_m: float = 1e-3) -> bool:
         """True when PhysX reports a contact closer than ``tolerance_m`` between an
