@@ -18,6 +18,8 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
   ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
   2 envs in 2 processes, random actions, total env steps/s;
 * **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
+  **arenas-ExW** / **lockstep-ExW**: E arenas in W pinned processes stepping on their own /
+  in lock-step with no parent (:mod:`benchmarks.parallel`: what synchronous stepping costs);
 * **independent-N** (N = cores by default), **vector-ExW[-nopin]**, **vector-async-ExW**:
   the whole machine: N independent env processes at once (the reference), and
   :func:`pz_activetrack.make_vector_env` with E envs in W worker processes, each over
@@ -69,7 +71,7 @@ from train.config import TrainConfig
 from train.envs import make_vec_env
 from train.run import build_model, seed_everything
 
-from .parallel import measure_independent, measure_vector
+from .parallel import measure_arena_processes, measure_independent, measure_vector
 
 
 def _cores() -> int:
@@ -83,7 +85,8 @@ PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-
          "train-bf16-arenas-4", "train-bf16-workers-4")
 # Parts named by a pattern (any numbers): the fixed names above, or these.
 PART_PATTERNS = (r"level-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+", r"independent-\d+",
-                 r"vector-(async-)?\d+x\d+(-nopin)?", r"train(-bf16)?(-arenas|-workers)?-\d+")
+                 r"vector-(async-)?\d+x\d+(-nopin)?", r"(arenas|lockstep)-\d+x\d+",
+                 r"train(-bf16)?(-arenas|-workers)?-\d+")
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
     "-ompactive": ("OMP_WAIT_POLICY", "ACTIVE"),  # torch's threads spin (train sets PASSIVE)
@@ -269,6 +272,9 @@ def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int, 
     if vector:
         result = measure_vector(int(vector[2]), int(vector[3]), warmup, window_s, pin=not vector[4],
                                 asynchronous=bool(vector[1]))
+    elif arena_processes := re.fullmatch(r"(arenas|lockstep)-(\d+)x(\d+)", part):
+        result = measure_arena_processes(int(arena_processes[2]), int(arena_processes[3]), warmup, window_s,
+                                         lockstep=arena_processes[1] == "lockstep")
     elif part.startswith("independent-"):
         result = measure_independent(int(part.split("-")[1]), warmup, window_s)
     elif part in ("minimal", "default"):

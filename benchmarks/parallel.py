@@ -8,7 +8,11 @@ independent env processes, and the Gymnasium vector env of worker processes.
 * ``vector-ExW``: :func:`pz_activetrack.make_vector_env` with E envs in W workers, pinned
   (``-nopin``: left to the scheduler), stepped synchronously with random actions;
 * ``vector-async-ExW``: the same with ``batch_size`` = one worker's envs, stepped with
-  ``send``/``recv`` (EnvPool style: each worker steps again as soon as it is done).
+  ``send``/``recv`` (EnvPool style: each worker steps again as soon as it is done);
+* ``arenas-ExW`` / ``lockstep-ExW``: W processes, each pinned to a core with E/W arenas of
+  :class:`pz_activetrack.vector.VectorTrackingEnv` (what a vector env's worker holds),
+  stepping on their own, or in lock-step through a barrier after every step with no
+  parent in the loop: the cost of synchronous stepping itself, below any vector env's.
 
 Every part counts env steps over the same window (``--window`` seconds) after a warm-up.
 """
@@ -21,6 +25,8 @@ import time
 import numpy as np
 
 from pz_activetrack import setups
+from pz_activetrack.affinity import pin_process, usable_cores
+from pz_activetrack.vector import VectorTrackingEnv
 from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
 
 
@@ -96,3 +102,56 @@ def measure_vector(num_envs: int, num_workers: int, warmup: int, window_s: float
     rate = steps / (time.perf_counter() - start)
     venv.close()
     return {"steps_per_s": rate}
+
+
+def _arena_process(rank: int, arenas: int, warmup: int, window_s: float, lockstep: bool, barrier, stop, conn) -> None:
+    """One process of ``arenas-ExW`` / ``lockstep-ExW``: pinned, warm, then stepping for the
+    window; in lock-step every process waits for the others after each step, and rank 0 says
+    when the window is over (so all processes stop after the same step)."""
+    cores = usable_cores()
+    pin_process(cores[rank % len(cores)])  # before the renderer exists, as a vector env's worker
+    venv = VectorTrackingEnv("setup1", num_envs=arenas, seed=rank * arenas)
+    pool = _action_pool(venv.single_action_space.n, seed=rank)
+    venv.reset()
+
+    def step(i: int) -> None:
+        venv.step([int(pool[(i * arenas + k) % len(pool)]) for k in range(arenas)])
+
+    for i in range(warmup):
+        step(i)
+    barrier.wait()
+    steps, start = 0, time.perf_counter()
+    while True:
+        step(steps)
+        steps += 1
+        over = time.perf_counter() - start >= window_s
+        if not lockstep:
+            if over:
+                break
+            continue
+        if rank == 0 and over:
+            stop.value = 1
+        barrier.wait()
+        if stop.value:
+            break
+    conn.send(steps * arenas / (time.perf_counter() - start))
+    venv.close()
+
+
+def measure_arena_processes(num_envs: int, processes: int, warmup: int, window_s: float,
+                            lockstep: bool) -> dict:
+    """Total env steps/s of ``processes`` arena processes (free or in lock-step)."""
+    if num_envs % processes:
+        raise ValueError(f"arenas-/lockstep-ExW needs E a multiple of W, got {num_envs}x{processes}")
+    context = mp.get_context("spawn")
+    barrier, stop = context.Barrier(processes), context.Value("i", 0)
+    pipes = [context.Pipe(duplex=False) for _ in range(processes)]
+    procs = [context.Process(target=_arena_process,
+                             args=(rank, num_envs // processes, warmup, window_s, lockstep, barrier, stop, send))
+             for rank, (_, send) in enumerate(pipes)]
+    for proc in procs:
+        proc.start()
+    rates = [receive.recv() for receive, _ in pipes]
+    for proc in procs:
+        proc.join()
+    return {"steps_per_s": float(sum(rates)), "per_process_steps_per_s": rates}
