@@ -6,22 +6,29 @@ default protocol, the validated gamma, the default budget; only ``--seed`` set),
 ``python -m train --action-type A --reward R``. Finished runs are skipped and an
 interrupted one resumes from its checkpoint; ``OUT/runs.json`` records each run's
 training time. Evaluate them with ``python -m eval tables --trackers OUT --seeds 0 1 2``.
+``--ship-to DIR`` then copies every finished run into ``DIR`` as a shipped tracker is
+stored (the model without its optimizer state, its config, training log and learning
+curve; :mod:`experiments.ship`), with no evaluation, so the tables can be made from the
+committed copies.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
+import shutil
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, run_main
+from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
 from train.config import ActionTypeName, RewardName, TrainConfig
 from train.run import train
+
+from .ship import SHIPPED_FILES, copy_without_optimizer
 
 PROG = "python -m experiments.seeds"
 
@@ -44,6 +51,8 @@ class SeedsConfig(OutputOptions):
     """rewards"""
     torch_threads: int = 0
     """torch threads per training (0: one per core; 1 when other jobs share the cores)"""
+    ship_to: Path | None = None
+    """after training, copy every finished run here as a shipped tracker (no evaluation)"""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -66,7 +75,29 @@ def train_seeds(c: SeedsConfig) -> int:
         log[name] = {"wall_clock_s": round(time.perf_counter() - started, 1), **result}
         write_json_atomic(log_path, log)
         info(f"[seeds] {name}: {log[name]}")
+    if c.ship_to is not None:
+        ship_runs(c, c.ship_to)
     return 0
+
+
+def ship_runs(c: SeedsConfig, trackers: Path) -> list[Path]:
+    """Copy each finished run of ``c`` to ``trackers/<run name>``; returns the copies."""
+    check_writable(trackers)
+    copies = []
+    for seed, action_type, reward in itertools.product(c.seeds, c.action_types, c.rewards):
+        run = c.out / run_name(action_type, reward, seed)
+        if not (run / "model.zip").exists():
+            info(f"[seeds] {run} has not finished training; not shipped")
+            continue
+        dst = trackers / run.name
+        with removed_if_unused(dst):
+            copy_without_optimizer(run / "model.zip", dst / "model.zip")
+            for filename in SHIPPED_FILES:
+                if (run / filename).exists():
+                    shutil.copyfile(run / filename, dst / filename)
+        copies.append(dst)
+    info(f"[seeds] shipped {len(copies)} runs to {trackers}")
+    return copies
 
 
 if __name__ == "__main__":

@@ -289,6 +289,23 @@ def test_shipped_copy_without_optimizer_loads_and_acts_the_same(tmp_path):
     np.testing.assert_array_equal(a, b)
 
 
+def test_seeds_ship_to_copies_finished_runs_only(tmp_path):
+    from experiments.seeds import SeedsConfig, run_name, ship_runs
+
+    out, trackers = tmp_path / "seeds", tmp_path / "trackers"
+    cfg = TrainConfig(**TINY, timesteps=64)
+    train(cfg, out / run_name(cfg.action_type, cfg.reward, 0), progress=False)
+    c = SeedsConfig(out=out, seeds=(0, 1), action_types=(cfg.action_type,), rewards=(cfg.reward,))
+    copies = ship_runs(c, trackers)
+    assert [p.name for p in copies] == [run_name(cfg.action_type, cfg.reward, 0)]  # seed 1 never trained
+    assert sorted(p.name for p in trackers.iterdir()) == [copies[0].name]
+    assert {"model.zip", "config.json", "episodes.csv"} <= {p.name for p in copies[0].iterdir()}
+    obs = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    src = out / copies[0].name / "model.zip"
+    np.testing.assert_array_equal(TrackerPPO.load(src).predict(obs, deterministic=True)[0],
+                                  TrackerPPO.load(copies[0] / "model.zip").predict(obs, deterministic=True)[0])
+
+
 def test_multiprocess_vec_env_after_sapien_init_is_a_clear_error(closing):
     import pz_activetrack
 
