@@ -11,19 +11,24 @@ import pytest
 from eval.runner import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
-TABLES = ROOT / "results" / "tables" / "tables.json"
+TABLES = ROOT / "results" / "tables" / "tables.json"  # one tracker per row: trackers/setup1_*
+SEED_TABLES = ROOT / "results" / "tables_seeds" / "tables.json"  # several seeds per row: trackers/seeds/*
 
 
-def _shipped_rows() -> list[tuple[str, str, dict]]:
-    """(shipped tracker, setup, first recorded episode) for one row of each learned tracker:
-    a table on setup 2 or the obstacle setup where there is one (not the training setup)."""
-    rows = json.loads(TABLES.read_text())["rows"]
+def _replay_rows(tables: Path) -> list[tuple[str, str, dict]]:
+    """(tracker, setup, first recorded episode) for one row of each learned tracker: a table
+    on setup 2 or the obstacle setup where there is one (not the training setup). In a table
+    over training seeds, the last seed's tracker of each row."""
+    rows = json.loads(tables.read_text())["rows"]
     chosen: dict[str, tuple[str, str, dict]] = {}
     for row in rows:
         if row["row"] not in ("negative", "hint", "td"):
             continue
-        episodes = row.get("per_episode") or row["per_seed"][0]["per_episode"]
-        tracker = f"trackers/setup1_{row['action_type']}_{row['row']}"
+        if row.get("per_seed"):
+            seed = row["per_seed"][-1]
+            tracker, episodes = seed["tracker"], seed["per_episode"]
+        else:
+            tracker, episodes = f"trackers/setup1_{row['action_type']}_{row['row']}", row["per_episode"]
         if row["setup"] != "setup1" or tracker not in chosen:
             chosen.setdefault(tracker, (tracker, row["setup"], episodes[0]))
             if row["setup"] != "setup1":
@@ -31,7 +36,8 @@ def _shipped_rows() -> list[tuple[str, str, dict]]:
     return sorted(chosen.values())
 
 
-@pytest.mark.parametrize("tracker, setup, episode", _shipped_rows(), ids=lambda v: str(v)[:40])
+@pytest.mark.parametrize("tracker, setup, episode", _replay_rows(TABLES) + _replay_rows(SEED_TABLES),
+                         ids=lambda v: str(v)[:48])
 def test_shipped_tracker_replays_the_tables_episode(tracker, setup, episode):
     result = evaluate(str(ROOT / tracker), setup, episodes=1, seed_start=episode["seed"])
     assert result["per_episode"][0] == episode
