@@ -99,6 +99,8 @@ def build_tables(trackers_dir: Path, episodes: int = 100, processes: int = 1, se
         })
         if out is not None:
             write_tables(rows, out, episodes, run_info)
+    if out is not None:  # rows taken over after the last evaluated one (resumed or reused) are written too
+        write_tables(rows, out, episodes, run_info)
     return rows
 
 

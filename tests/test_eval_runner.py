@@ -79,6 +79,11 @@ def test_tables_are_written_after_every_row_and_resume(tiny_trackers, tmp_path, 
     again = build_tables(tiny_trackers, episodes=1, env_overrides=SHORT, tables=["II"], out=tmp_path,
                          resume=True, progress=False)
     assert again == first
+    (tmp_path / "tables.md").unlink()  # rows taken over, none evaluated: the tables are still written whole
+    build_tables(tiny_trackers, episodes=1, env_overrides=SHORT, tables=["II"], out=tmp_path, resume=True,
+                 progress=False)
+    assert json.loads((tmp_path / "tables.json").read_text())["rows"] == saved["rows"]
+    assert (tmp_path / "tables.md").read_text().count("\n| ") == 8 + 1  # header row + 8 rows
     with pytest.raises(AssertionError, match="re-evaluated"):  # other settings: nothing is reused
         build_tables(tiny_trackers, episodes=2, env_overrides=SHORT, tables=["II"], out=tmp_path, resume=True,
                      progress=False)
