@@ -59,10 +59,14 @@ def _solo(seed: int, warmup: int, window_s: float, barrier, conn) -> None:
 def measure_independent(processes: int, warmup: int, window_s: float) -> dict:
     """Total steps/s of ``processes`` independent env processes stepping at once."""
     context = mp.get_context("spawn")  # fresh processes, nothing shared with this one
-    barrier = context.Barrier(processes)
+    return _run_processes(context, processes, _solo, warmup, window_s, context.Barrier(processes))
+
+
+def _run_processes(context, processes: int, target, *args) -> dict:
+    """Run ``target(rank, *args, conn)`` in ``processes`` processes of ``context``; each sends
+    its steps/s on ``conn``. Their total and each one's rate."""
     pipes = [context.Pipe(duplex=False) for _ in range(processes)]
-    procs = [context.Process(target=_solo, args=(i, warmup, window_s, barrier, send)) for i, (_, send) in
-             enumerate(pipes)]
+    procs = [context.Process(target=target, args=(rank, *args, send)) for rank, (_, send) in enumerate(pipes)]
     for proc in procs:
         proc.start()
     rates = [receive.recv() for receive, _ in pipes]
@@ -144,14 +148,5 @@ def measure_arena_processes(num_envs: int, processes: int, warmup: int, window_s
     if num_envs % processes:
         raise ValueError(f"arenas-/lockstep-ExW needs E a multiple of W, got {num_envs}x{processes}")
     context = mp.get_context("spawn")
-    barrier, stop = context.Barrier(processes), context.Value("i", 0)
-    pipes = [context.Pipe(duplex=False) for _ in range(processes)]
-    procs = [context.Process(target=_arena_process,
-                             args=(rank, num_envs // processes, warmup, window_s, lockstep, barrier, stop, send))
-             for rank, (_, send) in enumerate(pipes)]
-    for proc in procs:
-        proc.start()
-    rates = [receive.recv() for receive, _ in pipes]
-    for proc in procs:
-        proc.join()
-    return {"steps_per_s": float(sum(rates)), "per_process_steps_per_s": rates}
+    return _run_processes(context, processes, _arena_process, num_envs // processes, warmup, window_s, lockstep,
+                          context.Barrier(processes), context.Value("i", 0))

@@ -77,31 +77,35 @@ def build_tables(trackers_dir: Path, episodes: int = 100, processes: int = 1, se
     baselines = _baseline_rows(reuse_baselines or [], episodes, seed_start) if not env_overrides else {}
     rows = []
     for table, row in progress_bar(table_jobs(tables, only_rows), desc="tables", unit="row", enabled=progress):
-        if (table, row) in done or (row in BASELINES and (table, row) in baselines):
-            rows.append(done.get((table, row)) or baselines[(table, row)])
-            continue
-        setup, action_type = TABLES[table]
-        if row in BASELINES or not seeds:
-            tracker = row if row in BASELINES else str(trackers_dir / f"setup1_{action_type}_{row}")
-            result = evaluate(tracker, setup, episodes, seed_start, processes, action_type, env_overrides,
-                              progress=progress)
-        else:
-            tracker = str(trackers_dir / f"setup1_{action_type}_{row}_seed*")
-            result = _over_seeds(trackers_dir, action_type, row, setup, seeds, episodes, seed_episodes or episodes,
-                                 seed_start, processes, env_overrides, progress)
-        paper = PAPER_TABLES[table][2].get(row) if table in PAPER_TABLES else None
-        rows.append({
-            "table": table, "setup": setup, "action_type": action_type, "row": row, "tracker": tracker,
-            **{k: v for k, v in result.items() if k not in ("per_episode", "tracker", "setup")},
-            "paper_distance_error_m": paper[0] if paper else None,
-            "paper_steps_per_episode": paper[1] if paper else None,
-            "per_episode": result.get("per_episode"),
-        })
-        if out is not None:
+        taken = done.get((table, row)) or (baselines.get((table, row)) if row in BASELINES else None)
+        rows.append(taken or _evaluate_row(table, row, trackers_dir, episodes, processes, seed_start, env_overrides,
+                                           seeds, seed_episodes, progress))
+        if out is not None:  # after every row, evaluated or taken over, so a resumed run's files are whole
             write_tables(rows, out, episodes, run_info)
-    if out is not None:  # rows taken over after the last evaluated one (resumed or reused) are written too
-        write_tables(rows, out, episodes, run_info)
     return rows
+
+
+def _evaluate_row(table: str, row: str, trackers_dir: Path, episodes: int, processes: int, seed_start: int,
+                  env_overrides: dict | None, seeds: list[int] | None, seed_episodes: int | None,
+                  progress: bool) -> dict:
+    """One table row: a baseline, the shipped tracker of a reward, or a reward over training seeds."""
+    setup, action_type = TABLES[table]
+    if row in BASELINES or not seeds:
+        tracker = row if row in BASELINES else str(trackers_dir / f"setup1_{action_type}_{row}")
+        result = evaluate(tracker, setup, episodes, seed_start, processes, action_type, env_overrides,
+                          progress=progress)
+    else:
+        tracker = str(trackers_dir / f"setup1_{action_type}_{row}_seed*")
+        result = _over_seeds(trackers_dir, action_type, row, setup, seeds, episodes, seed_episodes or episodes,
+                             seed_start, processes, env_overrides, progress)
+    paper = PAPER_TABLES[table][2].get(row) if table in PAPER_TABLES else None
+    return {
+        "table": table, "setup": setup, "action_type": action_type, "row": row, "tracker": tracker,
+        **{k: v for k, v in result.items() if k not in ("per_episode", "tracker", "setup")},
+        "paper_distance_error_m": paper[0] if paper else None,
+        "paper_steps_per_episode": paper[1] if paper else None,
+        "per_episode": result.get("per_episode"),
+    }
 
 
 def _over_seeds(trackers_dir: Path, action_type: str, reward: str, setup: str, seeds: list[int], episodes: int,

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
 from train.config import ActionTypeName, RewardName, TrainConfig
 from train.run import train
 
-from .ship import SHIPPED_FILES, copy_without_optimizer
+from .ship import copy_run
 
 PROG = "python -m experiments.seeds"
 
@@ -91,10 +90,7 @@ def ship_runs(c: SeedsConfig, trackers: Path) -> list[Path]:
             continue
         dst = trackers / run.name
         with removed_if_unused(dst):
-            copy_without_optimizer(run / "model.zip", dst / "model.zip")
-            for filename in SHIPPED_FILES:
-                if (run / filename).exists():
-                    shutil.copyfile(run / filename, dst / filename)
+            copy_run(run, dst)
         copies.append(dst)
     info(f"[seeds] shipped {len(copies)} runs to {trackers}")
     return copies

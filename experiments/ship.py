@@ -69,16 +69,22 @@ def write_table(trackers: Path | None = None) -> str:
     return text
 
 
+def copy_run(run: Path, dst: Path, model: TrackerPPO | None = None) -> None:
+    """Store ``run`` in ``dst`` as a shipped tracker: its model (``model`` if already
+    loaded) without the optimizer state, and its ``SHIPPED_FILES``."""
+    save_without_optimizer(model or load_model(TrackerPPO, model_path(run), device="cpu"), dst / "model.zip")
+    for filename in SHIPPED_FILES:
+        if (run / filename).exists():
+            shutil.copyfile(run / filename, dst / filename)
+
+
 def ship_run(run: Path, name: str, episodes: int = 100, trackers: Path | None = None) -> Path:
     """Copy ``run`` to ``trackers/NAME``, evaluate it there, rewrite the table; returns the folder."""
     trackers = trackers or home.writable_home() / "trackers"
     model = load_model(TrackerPPO, model_path(run), device="cpu")  # an unreadable run fails before any copy
     dst = trackers / name
     with removed_if_unused(dst):
-        save_without_optimizer(model, dst / "model.zip")
-        for filename in SHIPPED_FILES:
-            if (run / filename).exists():
-                shutil.copyfile(run / filename, dst / filename)
+        copy_run(run, dst, model)
         write_json_atomic(dst / "eval.json", evaluate_run(dst, episodes))
     write_table(trackers)
     return dst

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from benchmarks.bench import main
 
 
@@ -21,3 +23,14 @@ def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):
     assert all(100 < r["peak_rss_mb"] < 8000 for r in rows.values())
     printed = capsys.readouterr().out
     assert "| arenas-2 |" in printed and "Vulkan device" in printed
+
+
+def test_lockstep_processes_step_together():
+    from benchmarks.parallel import measure_arena_processes
+
+    locked = measure_arena_processes(4, 2, warmup=5, window_s=1.0, lockstep=True)
+    fast, slow = sorted(locked["per_process_steps_per_s"], reverse=True)
+    assert slow > 0 and fast / slow < 1.05  # the same steps in (almost) the same time
+    assert locked["steps_per_s"] == pytest.approx(fast + slow)
+    with pytest.raises(ValueError, match="multiple of W"):
+        measure_arena_processes(5, 2, warmup=5, window_s=0.5, lockstep=False)

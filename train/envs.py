@@ -197,7 +197,6 @@ class ArenaSB3VecEnv(_SeededVecEnv):
                 for i in self._indices(indices)]
 
 
-
 class WorkerSB3VecEnv(_SeededVecEnv):
     """:class:`pz_activetrack.vector_env.TrackingVectorEnv` (arenas in worker processes,
     results in shared memory) as an SB3 ``VecEnv``, with the conventions of
@@ -235,7 +234,6 @@ class WorkerSB3VecEnv(_SeededVecEnv):
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
         return list(self.venv.call_envs(self._indices(indices), method_name, *method_args, **method_kwargs))
-
 
 
 def _info_dicts(infos: dict, count: int) -> list[dict]:
