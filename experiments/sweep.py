@@ -23,7 +23,7 @@ from pz_activetrack.atomic import write_json_atomic, write_text_atomic
 from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
 from pz_activetrack.exceptions import ConfigError
-from train.config import PAPER_GAMMA_GRID, ActionTypeName, RewardName, TrainConfig
+from train.config import DEFAULTS_FILE, PAPER_GAMMA_GRID, ActionTypeName, RewardName, TrainConfig
 from train.run import train
 
 PROG = "python -m experiments.sweep"
@@ -80,6 +80,12 @@ class SweepConfig(OutputOptions):
     """validation episodes per run (validation seeds, disjoint from training and evaluation)"""
     seed: int = 0
     """training seed"""
+    merge: tuple[Path, ...] = ()
+    """results.json files of other sweep folders to take finished runs from (e.g. the other action type,
+    swept side by side into its own folder); merged into OUT/results.json"""
+    write_defaults: bool = False
+    """write the chosen gammas into train/defaults.json, the defaults of python -m train when --gamma is not
+    given (needs every action type and reward swept; the default budget there is left as it is)"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -87,6 +93,9 @@ class SweepConfig(OutputOptions):
             TrainConfig(gamma=gamma, episodes=self.episodes, timesteps=self.timesteps, seed=self.seed)
         if self.val_episodes < 1:
             raise ConfigError(f"--val-episodes must be >= 1, got {self.val_episodes}")
+        for path in self.merge:
+            if not path.is_file():
+                raise ConfigError(f"--merge {path}: no such file (give the results.json of a sweep folder)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -105,6 +114,11 @@ def sweep(args: SweepConfig) -> int:
     results_path = args.out / "results.json"
     results = json.loads(results_path.read_text())["results"] if results_path.exists() else []
     done = {(r["action_type"], r["reward"], r["gamma"]) for r in results}
+    for path in args.merge:
+        for r in json.loads(path.read_text())["results"]:
+            if (r["action_type"], r["reward"], r["gamma"]) not in done:
+                results.append(r)
+                done.add((r["action_type"], r["reward"], r["gamma"]))
     budget = f"{args.timesteps} env steps" if args.timesteps else f"{args.episodes} episodes"
     for action_type, reward, gamma in itertools.product(args.action_types, args.rewards, args.gammas):
         if (action_type, reward, gamma) in done:
@@ -118,12 +132,40 @@ def sweep(args: SweepConfig) -> int:
         results.append({"action_type": action_type, "reward": reward, "gamma": gamma, "run": str(run),
                         "budget": budget, **{k: val[k] for k in ("steps_per_episode", "distance_error_m",
                                                                   "angle_error_rad", "lost_rate")}})
-        chosen = choose(results)
-        write_json_atomic(results_path, {"budget": budget, "val_episodes": args.val_episodes,
-                                         "results": results, "chosen": chosen})
-        write_text_atomic(args.out / "results.md", to_markdown(results, chosen, budget))
-    info(to_markdown(results, choose(results), budget))
+        _write(args, results, budget)
+    table = _write(args, results, budget)  # also when every run was done already
+    info(table)
+    if args.write_defaults:
+        write_defaults(choose(results), f"{results_path} ({budget} per run, protocol {TrainConfig().protocol})")
+        info(f"written: {DEFAULTS_FILE}")
     return 0
+
+
+def _write(args: SweepConfig, results: list[dict], budget: str) -> str:
+    """Write OUT/results.json and OUT/results.md (atomically); returns the table."""
+    chosen = choose(results)
+    write_json_atomic(args.out / "results.json", {"budget": budget, "val_episodes": args.val_episodes,
+                                                  "protocol": TrainConfig().protocol, "results": results,
+                                                  "chosen": chosen})
+    table = to_markdown(results, chosen, budget)
+    write_text_atomic(args.out / "results.md", table)
+    return table
+
+
+def write_defaults(chosen: dict, source: str, path: Path = DEFAULTS_FILE) -> dict:
+    """Put the chosen gamma of every (action type, reward) into the training defaults file,
+    keeping its budget; atomically, so an interrupted write leaves the old defaults."""
+    defaults = json.loads(path.read_text())
+    wanted = [f"{a}/{r}" for a, r in itertools.product(ACTION_TYPES, REWARD_TYPES)]
+    missing = [k for k in wanted if k not in chosen]
+    if missing:
+        raise ConfigError(f"--write-defaults: no swept gamma for {', '.join(missing)}; sweep them into the same --out "
+                          "or --merge the results.json of the folder that has them, then run again (finished runs "
+                          "are kept)")
+    defaults["gammas"] = {k: chosen[k]["gamma"] for k in wanted}
+    defaults["sweep"] = source
+    write_json_atomic(path, defaults)
+    return defaults
 
 
 if __name__ == "__main__":

@@ -3,7 +3,9 @@ fixes, seeding, a smoke run with save/load, and resume."""
 
 from __future__ import annotations
 
+import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,12 +14,16 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecNormalize
 
 from eval.runner import evaluate, evaluate_run
-from train.config import TrainConfig
+from experiments.sweep import SweepConfig, choose, to_markdown, write_defaults
+from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
+from pz_activetrack.exceptions import ConfigError
+from train.config import DEFAULTS_FILE, PAPER_GAMMA_GRID, TrainConfig, validated_defaults
 from train.envs import make_vec_env
 from train.network import PaperCNN, TrackerPolicy
 from train.ppo import TrackerPPO, episode_advantages, minmax_normalize
 from train.run import build_model, seed_everything, train
 
+ROOT = Path(__file__).resolve().parents[1]
 TINY = dict(n_steps=64, batch_size=32, n_epochs=2, checkpoint_every_steps=64)
 
 
@@ -212,8 +218,6 @@ def test_smoke_train_save_reload_act_and_resume(tmp_path):
 
 @pytest.mark.fast
 def test_sweep_chooses_most_steps_then_least_error():
-    from experiments.sweep import choose, to_markdown
-
     results = [
         {"action_type": "discrete", "reward": "td", "gamma": g, "steps_per_episode": s, "distance_error_m": e,
          "run": f"r{g}"}
@@ -223,6 +227,35 @@ def test_sweep_chooses_most_steps_then_least_error():
     assert chosen["discrete/td"]["gamma"] == 0.99
     table = to_markdown(results, chosen, "15000 env steps")
     assert "| discrete | td | 500 / 0.020 | - | 800 / 0.050 | - | 800 / 0.030 | 0.99 |" in table
+
+
+@pytest.mark.fast
+def test_the_default_gammas_are_the_shipped_sweeps_choice():
+    defaults = validated_defaults()
+    sweep = json.loads((ROOT / defaults["sweep"].split()[0]).read_text())
+    assert defaults["gammas"] == {key: pick["gamma"] for key, pick in sweep["chosen"].items()}
+    assert defaults["protocol"] == TrainConfig().protocol
+    resolved = TrainConfig(action_type="continuous", reward="hint").resolved()
+    assert resolved.gamma == defaults["gammas"]["continuous/hint"]
+
+
+@pytest.mark.fast
+def test_sweep_writes_the_chosen_gammas_into_the_training_defaults(tmp_path):
+    path = tmp_path / "defaults.json"
+    path.write_text(DEFAULTS_FILE.read_text())
+    before = json.loads(path.read_text())
+    chosen = {f"{a}/{r}": {"gamma": g} for (a, r), g in zip(itertools.product(ACTION_TYPES, REWARD_TYPES),
+                                                            (PAPER_GAMMA_GRID + PAPER_GAMMA_GRID)[:6], strict=True)}
+    written = write_defaults(chosen, "runs/x/results.json", path)
+    assert json.loads(path.read_text()) == written
+    assert written["gammas"]["discrete/negative"] == 0.01 and written["gammas"]["continuous/negative"] == 0.75
+    assert written["budget_timesteps"] == before["budget_timesteps"] and written["sweep"] == "runs/x/results.json"
+    del chosen["continuous/td"]
+    with pytest.raises(ConfigError, match="continuous/td"):
+        write_defaults(chosen, "runs/x/results.json", path)
+    assert json.loads(path.read_text()) == written  # nothing lost
+    with pytest.raises(ConfigError, match="--merge"):
+        SweepConfig(merge=(tmp_path / "missing.json",))
 
 
 def test_evaluate_reports_the_papers_metrics(tmp_path):
