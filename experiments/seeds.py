@@ -24,6 +24,7 @@ from pathlib import Path
 from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
+from pz_activetrack.exceptions import ConfigError
 from train.config import ActionTypeName, RewardName, TrainConfig
 from train.run import train
 
@@ -52,6 +53,27 @@ class SeedsConfig(OutputOptions):
     """torch threads per training (0: one per core; 1 when other jobs share the cores)"""
     ship_to: Path | None = None
     """after training, copy every finished run here as a shipped tracker (no evaluation)"""
+    gammas_from: Path | None = None
+    """a training-defaults file laid out as train/defaults.json whose gammas to train with instead of today's
+    defaults (results/tables_seeds/defaults.json: the gammas of the committed seed tables)"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.gammas_from is not None:
+            missing = [f"{a}/{r}" for a, r in itertools.product(self.action_types, self.rewards)
+                       if f"{a}/{r}" not in self.gammas()]
+            if missing:
+                raise ConfigError(f"--gammas-from {self.gammas_from} has no gamma for {', '.join(missing)}")
+
+    def gammas(self) -> dict[str, float]:
+        """The gamma per "action/reward" given by --gammas-from ({} without it: today's defaults)."""
+        if self.gammas_from is None:
+            return {}
+        try:
+            return dict(json.loads(self.gammas_from.read_text())["gammas"])
+        except (OSError, ValueError, KeyError) as e:
+            raise ConfigError(f"--gammas-from {self.gammas_from}: not a training-defaults file with a 'gammas' "
+                              f"table ({e}); see train/defaults.json") from e
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -67,7 +89,8 @@ def train_seeds(c: SeedsConfig) -> int:
         run = c.out / name
         if (run / "model.zip").exists():
             continue
-        cfg = TrainConfig(action_type=action_type, reward=reward, seed=seed, torch_threads=c.torch_threads)
+        cfg = TrainConfig(action_type=action_type, reward=reward, seed=seed, torch_threads=c.torch_threads,
+                          gamma=c.gammas().get(f"{action_type}/{reward}"))
         started = time.perf_counter()
         train(cfg, run, resume=(run / "checkpoints" / "last.zip").exists(), progress=False)
         result = json.loads((run / "config.json").read_text())["result"]

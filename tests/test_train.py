@@ -14,6 +14,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecNormalize
 
 from eval.runner import evaluate, evaluate_run
+from experiments.seeds import SeedsConfig, run_name, ship_runs
 from experiments.sweep import SweepConfig, choose, to_markdown, write_defaults
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
 from pz_activetrack.exceptions import ConfigError
@@ -323,8 +324,6 @@ def test_shipped_copy_without_optimizer_loads_and_acts_the_same(tmp_path):
 
 
 def test_seeds_ship_to_copies_finished_runs_only(tmp_path):
-    from experiments.seeds import SeedsConfig, run_name, ship_runs
-
     out, trackers = tmp_path / "seeds", tmp_path / "trackers"
     cfg = TrainConfig(**TINY, timesteps=64)
     train(cfg, out / run_name(cfg.action_type, cfg.reward, 0), progress=False)
@@ -337,6 +336,23 @@ def test_seeds_ship_to_copies_finished_runs_only(tmp_path):
     src = out / copies[0].name / "model.zip"
     np.testing.assert_array_equal(TrackerPPO.load(src).predict(obs, deterministic=True)[0],
                                   TrackerPPO.load(copies[0] / "model.zip").predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.fast
+def test_seeds_train_with_the_gammas_of_a_defaults_file(tmp_path):
+    shipped = ROOT / "results" / "tables_seeds" / "defaults.json"
+    c = SeedsConfig(gammas_from=shipped)
+    saved = json.loads((ROOT / "trackers" / "seeds" / "setup1_discrete_td_seed1" / "config.json").read_text())
+    assert c.gammas()["discrete/td"] == saved["train"]["gamma"]  # the committed seed tables' runs
+    assert SeedsConfig().gammas() == {}  # today's defaults
+    partial = tmp_path / "partial.json"
+    partial.write_text(json.dumps({"gammas": {"discrete/td": 0.5}}))
+    with pytest.raises(ConfigError, match="no gamma for discrete/negative"):
+        SeedsConfig(gammas_from=partial)
+    SeedsConfig(gammas_from=partial, action_types=("discrete",), rewards=("td",))
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(ConfigError, match="train/defaults.json"):
+        SeedsConfig(gammas_from=tmp_path / "bad.json")
 
 
 def test_multiprocess_vec_env_after_sapien_init_is_a_clear_error(closing):
