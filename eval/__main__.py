@@ -173,6 +173,18 @@ class Ladder(Episodes):
     the table (None: --episodes)"""
     out: Path = Path("results/ladder")
     """output folder; cells already there (same tracker model, level, episodes, seeds) are kept"""
+    reuse: tuple[Path, ...] = ()
+    """matrix.json files of earlier ladder runs whose cells to keep too (same tracker model, level, episodes,
+    seeds), e.g. one level run on its own"""
+    cached_only: bool = False
+    """compute no cell: write the table of the cells in --out and --reuse, the others shown as "-" (the
+    table of a long run while it goes on, or after it was stopped)"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for path in self.reuse:
+            if not path.is_file():
+                raise ConfigError(f"--reuse {path}: no such file (give the matrix.json of a ladder folder)")
 
     def tracker_specs(self) -> list[str]:
         if self.trackers:
@@ -276,10 +288,11 @@ def _ladder(c: Ladder) -> int:
     check_writable(c.out)
     own = c.out / "matrix.json"
     slow = {t: c.visual_episodes for t in trackers if t in VISUAL_ALGORITHMS and c.visual_episodes}
-    cells = build_matrix(trackers, list(c.levels), c.episodes, c.processes, c.seed_start, "setup1",
-                         c.baseline_action_type, c.overrides(), [own] if own.is_file() else [], c.out,
-                         tracker_episodes=slow)
-    info(matrix_markdown(cells, c.episodes))
+    reuse = [own] if own.is_file() else []
+    build_matrix(trackers, list(c.levels), c.episodes, c.processes, c.seed_start, "setup1",
+                 c.baseline_action_type, c.overrides(), [*reuse, *c.reuse], c.out,
+                 tracker_episodes=slow, compute=not c.cached_only)
+    info((c.out / "matrix.md").read_text())  # every row and column, also those without a cell
     info(f"written: {c.out}/matrix.md, matrix.csv, matrix.json")
     return 0
 

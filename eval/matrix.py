@@ -71,11 +71,13 @@ def build_matrix(trackers: list[str], targets: list[str], episodes: int = 100, p
                  seed_start: int = EVAL_SEED_START, target_setup: str = "setup1",
                  baseline_action_type: str = "discrete", env_overrides: dict | None = None,
                  reuse: list[Path] | None = None, out: Path | None = None, progress: bool = True,
-                 tracker_episodes: dict[str, int] | None = None) -> list[dict]:
+                 tracker_episodes: dict[str, int] | None = None, compute: bool = True) -> list[dict]:
     """Every tracker against every column, ``episodes`` per cell (``tracker_episodes``: other
-    counts for some trackers, e.g. slow baselines; the table marks those cells)."""
+    counts for some trackers, e.g. slow baselines; the table marks those cells). With
+    ``compute=False`` only the cells found in ``reuse`` (the table of a run still going on
+    or stopped, its missing cells shown as "-")."""
     cache = _cached(reuse or []) if not env_overrides else {}
-    cells = []
+    cells, rows = [], []
     jobs = [(t, c) for t in trackers for c in targets]
     for tracker, column in progress_bar(jobs, desc="matrix", unit="cell", enabled=progress):
         n = (tracker_episodes or {}).get(tracker, episodes)
@@ -83,9 +85,12 @@ def build_matrix(trackers: list[str], targets: list[str], episodes: int = 100, p
         action_type = (baseline_action_type if tracker in BASELINES
                        else tracker_env_kwargs(tracker)[0]["action_type"])
         digest = model_digest(tracker)
+        rows.append((tracker if tracker in BASELINES else Path(tracker).name, action_type))
         key = _key(tracker, action_type, setup, target, n, seed_start, digest)
         if key in cache:
             result, reused = cache[key], True
+        elif not compute:
+            continue
         else:
             result = {**evaluate(tracker, setup, n, seed_start, processes, action_type, env_overrides, target,
                                  progress=progress), "model_digest": digest}
@@ -98,14 +103,21 @@ def build_matrix(trackers: list[str], targets: list[str], episodes: int = 100, p
         })
         if out is not None:
             write_matrix(cells, out, episodes, seed_start)
+    if out is not None:  # every row and column asked for, also those without a cell (compute=False)
+        write_matrix(cells, out, episodes, seed_start, (list(dict.fromkeys(rows)), list(targets)))
     return cells
 
 
-def to_markdown(cells: list[dict], episodes: int) -> str:
-    columns = list(dict.fromkeys(c["column"] for c in cells))
+def to_markdown(cells: list[dict], episodes: int, layout: tuple[list, list] | None = None) -> str:
+    """The table; ``layout`` = (rows as (tracker, action type), columns) to show, by default those
+    of the cells."""
     rows = list(dict.fromkeys((c["tracker"], c["action_type"]) for c in cells))
-    names = {c["column"]: (c["column"] if c["column"] in SETUPS else f"{c['target']} (in {c['setup']})")
-             for c in cells}
+    columns = list(dict.fromkeys(c["column"] for c in cells))
+    if layout is not None:
+        rows, columns = list(layout[0]), list(layout[1])
+    names = {column: column for column in columns}
+    names.update({c["column"]: (c["column"] if c["column"] in SETUPS else f"{c['target']} (in {c['setup']})")
+                  for c in cells})
     out = [f"Steps per episode (max 1000) / mean distance error (m) / lost rate; {episodes} fixed-seed episodes "
            "per cell, mean ± 95 % CI (normal approximation).", "",
            "| tracker | " + " | ".join(names[c] for c in columns) + " |",
@@ -130,11 +142,12 @@ def _with_ci(cell: dict, name: str, digits: int) -> str:
     return f"{cell[name]:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
 
 
-def write_matrix(cells: list[dict], out: Path, episodes: int, seed_start: int) -> None:
+def write_matrix(cells: list[dict], out: Path, episodes: int, seed_start: int,
+                 layout: tuple[list, list] | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "matrix.json", {"episodes": episodes, "seed_start": seed_start, "commit": git_commit(),
                                             "cells": cells})
-    write_text_atomic(out / "matrix.md", to_markdown(cells, episodes))
+    write_text_atomic(out / "matrix.md", to_markdown(cells, episodes, layout))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=["column", "reused", *COLUMNS], extrasaction="ignore")
     writer.writeheader()

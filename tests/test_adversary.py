@@ -151,3 +151,10 @@ def test_matrix_has_one_cell_per_tracker_and_target(two_rounds, tiny_tracker, tm
                          progress=False)
     assert again[0]["reused"] and not first[0]["reused"]
     assert again[0]["distance_error_m"] == first[0]["distance_error_m"]
+    # compute=False: the table of the cells found so far, nothing evaluated, the missing ones "-"
+    partial = build_matrix(["privileged", "passive"], ["setup1", "setup2"], episodes=1,
+                           reuse=[tmp_path / "a" / "matrix.json"], out=tmp_path / "b", progress=False, compute=False)
+    assert [(c["tracker"], c["column"], c["reused"]) for c in partial] == [("privileged", "setup1", True)]
+    table = (tmp_path / "b" / "matrix.md").read_text()
+    assert "| tracker | setup1 | setup2 |" in table and "| passive (discrete) | - | - |" in table
+    assert f"| privileged (discrete) | {first[0]['steps_per_episode']:.0f} / " in table and table.count(" | - |") == 2
