@@ -83,7 +83,6 @@ def main(argv: list[str] | None = None) -> int:
 def train_seeds(c: SeedsConfig) -> int:
     check_writable(c.out)
     log_path = c.out / "runs.json"
-    log = json.loads(log_path.read_text()) if log_path.exists() else {}
     for seed, action_type, reward in itertools.product(c.seeds, c.action_types, c.rewards):
         name = run_name(action_type, reward, seed)
         run = c.out / name
@@ -94,9 +93,11 @@ def train_seeds(c: SeedsConfig) -> int:
         started = time.perf_counter()
         train(cfg, run, resume=(run / "checkpoints" / "last.zip").exists(), progress=False)
         result = json.loads((run / "config.json").read_text())["result"]
-        log[name] = {"wall_clock_s": round(time.perf_counter() - started, 1), **result}
-        write_json_atomic(log_path, log)
-        info(f"[seeds] {name}: {log[name]}")
+        entry = {"wall_clock_s": round(time.perf_counter() - started, 1), **result}
+        # read again just before writing: another seeds command may share the folder (other configurations)
+        log = json.loads(log_path.read_text()) if log_path.exists() else {}
+        write_json_atomic(log_path, {**log, name: entry})
+        info(f"[seeds] {name}: {entry}")
     if c.ship_to is not None:
         ship_runs(c, c.ship_to)
     return 0
