@@ -63,8 +63,8 @@ class TrainConfig:
     """discount factor (None: the gamma validated for this action type and reward by python -m
     experiments.sweep over the paper's grid 0.01-0.99, from train/defaults.json)"""
     episodes: int | None = None
-    """training budget in episodes (the paper trains for 100; None with no --timesteps: the budget the
-    validated gammas were chosen with, from train/defaults.json)"""
+    """training budget in episodes (the paper trains for 100; None with no --timesteps: the default budget in
+    env steps from train/defaults.json, under which the bare command's trackers were measured to track)"""
     timesteps: int | None = None
     """training budget in env steps (wins over --episodes)"""
     protocol: ProtocolName = "rollout"
