@@ -174,17 +174,11 @@ class Ladder(Episodes):
     out: Path = Path("results/ladder")
     """output folder; cells already there (same tracker model, level, episodes, seeds) are kept"""
     reuse: tuple[Path, ...] = ()
-    """matrix.json files of earlier ladder runs whose cells to keep too (same tracker model, level, episodes,
-    seeds), e.g. one level run on its own"""
+    """matrix.json (or tables.json) files of earlier runs whose cells to keep too (same tracker model, level,
+    episodes, seeds), e.g. one level run on its own"""
     cached_only: bool = False
     """compute no cell: write the table of the cells in --out and --reuse, the others shown as "-" (the
     table of a long run while it goes on, or after it was stopped)"""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for path in self.reuse:
-            if not path.is_file():
-                raise ConfigError(f"--reuse {path}: no such file (give the matrix.json of a ladder folder)")
 
     def tracker_specs(self) -> list[str]:
         if self.trackers:
@@ -268,13 +262,7 @@ def _run(c: Run) -> int:
 def _matrix(c: Matrix) -> int:
     trackers = [_tracker(t) for t in c.trackers]
     targets = [t if t in SETUPS else _target(t) for t in c.targets]
-    for path in c.reuse:
-        if not path.is_file():
-            raise RunNotFoundError(f"--reuse {path}: no such file (a tables.json or matrix.json)")
-        try:
-            json.loads(path.read_text())
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"--reuse {path} is not valid JSON ({exc}); pass a tables.json or matrix.json") from None
+    _check_reuse(c.reuse)
     check_writable(c.out)
     cells = build_matrix(trackers, targets, c.episodes, c.processes, c.seed_start, c.target_setup,
                          c.baseline_action_type, c.overrides(), list(c.reuse), c.out)
@@ -283,8 +271,20 @@ def _matrix(c: Matrix) -> int:
     return 0
 
 
+def _check_reuse(paths: tuple[Path, ...]) -> None:
+    """Each ``--reuse`` file exists and is JSON, before any evaluation."""
+    for path in paths:
+        if not path.is_file():
+            raise RunNotFoundError(f"--reuse {path}: no such file (a tables.json or matrix.json)")
+        try:
+            json.loads(path.read_text())
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"--reuse {path} is not valid JSON ({exc}); pass a tables.json or matrix.json") from None
+
+
 def _ladder(c: Ladder) -> int:
     trackers = [_tracker(t) for t in c.tracker_specs()]
+    _check_reuse(c.reuse)
     check_writable(c.out)
     own = c.out / "matrix.json"
     slow = {t: c.visual_episodes for t in trackers if t in VISUAL_ALGORITHMS and c.visual_episodes}

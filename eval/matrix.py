@@ -77,35 +77,47 @@ def build_matrix(trackers: list[str], targets: list[str], episodes: int = 100, p
     ``compute=False`` only the cells found in ``reuse`` (the table of a run still going on
     or stopped, its missing cells shown as "-")."""
     cache = _cached(reuse or []) if not env_overrides else {}
-    cells, rows = [], []
+    # once per tracker: its name in the table, its action space, its model's digest
+    about = {t: (t if t in BASELINES else Path(t).name,
+                 baseline_action_type if t in BASELINES else tracker_env_kwargs(t)[0]["action_type"],
+                 model_digest(t)) for t in dict.fromkeys(trackers)}
+    layout = (list(dict.fromkeys(about[t][:2] for t in trackers)), list(targets))
     jobs = [(t, c) for t in trackers for c in targets]
-    for tracker, column in progress_bar(jobs, desc="matrix", unit="cell", enabled=progress):
-        n = (tracker_episodes or {}).get(tracker, episodes)
+    found: dict[int, dict] = {}  # job index -> cell
+    pending = []
+    for i, (tracker, column) in enumerate(jobs):
         setup, target = _column(column, target_setup)
-        action_type = (baseline_action_type if tracker in BASELINES
-                       else tracker_env_kwargs(tracker)[0]["action_type"])
-        digest = model_digest(tracker)
-        rows.append((tracker if tracker in BASELINES else Path(tracker).name, action_type))
-        key = _key(tracker, action_type, setup, target, n, seed_start, digest)
+        n = (tracker_episodes or {}).get(tracker, episodes)
+        key = _key(tracker, about[tracker][1], setup, target, n, seed_start, about[tracker][2])
         if key in cache:
-            result, reused = cache[key], True
-        elif not compute:
-            continue
-        else:
-            result = {**evaluate(tracker, setup, n, seed_start, processes, action_type, env_overrides, target,
-                                 progress=progress), "model_digest": digest}
-            reused = False
-        cells.append({
-            "tracker": tracker if tracker in BASELINES else Path(tracker).name, "tracker_spec": tracker,
-            "action_type": action_type, "column": column, "target": target_label(target), "setup": setup,
-            "reused": reused, **{k: result[k] for k in COLUMNS if k in result and k not in ("tracker", "target",
-                                                                                         "setup", "action_type")},
-        })
-        if out is not None:
-            write_matrix(cells, out, episodes, seed_start)
+            found[i] = _cell(tracker, about[tracker], column, setup, target, cache[key], reused=True)
+        elif compute:
+            pending.append((i, tracker, column, setup, target, n))
+
+    def cells() -> list[dict]:
+        return [found[i] for i in sorted(found)]
+
+    for i, tracker, column, setup, target, n in progress_bar(pending, desc="matrix", unit="cell", enabled=progress):
+        _, action_type, digest = about[tracker]
+        result = {**evaluate(tracker, setup, n, seed_start, processes, action_type, env_overrides, target,
+                             progress=progress), "model_digest": digest}
+        found[i] = _cell(tracker, about[tracker], column, setup, target, result, reused=False)
+        if out is not None:  # every cell known so far, the reused ones of later jobs too: a stop loses none
+            write_matrix(cells(), out, episodes, seed_start, layout)
     if out is not None:  # every row and column asked for, also those without a cell (compute=False)
-        write_matrix(cells, out, episodes, seed_start, (list(dict.fromkeys(rows)), list(targets)))
-    return cells
+        write_matrix(cells(), out, episodes, seed_start, layout)
+    return cells()
+
+
+def _cell(tracker: str, about: tuple[str, str, str | None], column: str, setup: str, target: str | None,
+          result: dict, reused: bool) -> dict:
+    """One cell of the matrix from an evaluation result (or a reused cell)."""
+    name, action_type, _ = about
+    return {
+        "tracker": name, "tracker_spec": tracker, "action_type": action_type, "column": column,
+        "target": target_label(target), "setup": setup, "reused": reused,
+        **{k: result[k] for k in COLUMNS if k in result and k not in ("tracker", "target", "setup", "action_type")},
+    }
 
 
 def to_markdown(cells: list[dict], episodes: int, layout: tuple[list, list] | None = None) -> str:

@@ -60,8 +60,9 @@ class SeedsConfig(OutputOptions):
     def __post_init__(self) -> None:
         super().__post_init__()
         if self.gammas_from is not None:
+            gammas = self.gammas()
             missing = [f"{a}/{r}" for a, r in itertools.product(self.action_types, self.rewards)
-                       if f"{a}/{r}" not in self.gammas()]
+                       if f"{a}/{r}" not in gammas]
             if missing:
                 raise ConfigError(f"--gammas-from {self.gammas_from} has no gamma for {', '.join(missing)}")
 
@@ -83,13 +84,14 @@ def main(argv: list[str] | None = None) -> int:
 def train_seeds(c: SeedsConfig) -> int:
     check_writable(c.out)
     log_path = c.out / "runs.json"
+    gammas = c.gammas()
     for seed, action_type, reward in itertools.product(c.seeds, c.action_types, c.rewards):
         name = run_name(action_type, reward, seed)
         run = c.out / name
         if (run / "model.zip").exists():
             continue
         cfg = TrainConfig(action_type=action_type, reward=reward, seed=seed, torch_threads=c.torch_threads,
-                          gamma=c.gammas().get(f"{action_type}/{reward}"))
+                          gamma=gammas.get(f"{action_type}/{reward}"))
         started = time.perf_counter()
         train(cfg, run, resume=(run / "checkpoints" / "last.zip").exists(), progress=False)
         result = json.loads((run / "config.json").read_text())["result"]

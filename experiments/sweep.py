@@ -136,7 +136,7 @@ def sweep(args: SweepConfig) -> int:
     table = _write(args, results, budget)  # also when every run was done already
     info(table)
     if args.write_defaults:
-        write_defaults(choose(results), f"{results_path} ({budget} per run, protocol {TrainConfig().protocol})")
+        write_defaults(choose(results), results_path)
         info(f"written: {DEFAULTS_FILE}")
     return 0
 
@@ -152,9 +152,10 @@ def _write(args: SweepConfig, results: list[dict], budget: str) -> str:
     return table
 
 
-def write_defaults(chosen: dict, source: str, path: Path = DEFAULTS_FILE) -> dict:
+def write_defaults(chosen: dict, sweep_results: Path, path: Path = DEFAULTS_FILE) -> dict:
     """Put the chosen gamma of every (action type, reward) into the training defaults file,
-    keeping its budget; atomically, so an interrupted write leaves the old defaults."""
+    keeping its budget, with the sweep's results file (its budget and protocol are in it);
+    atomically, so an interrupted write leaves the old defaults."""
     defaults = json.loads(path.read_text())
     wanted = [f"{a}/{r}" for a, r in itertools.product(ACTION_TYPES, REWARD_TYPES)]
     missing = [k for k in wanted if k not in chosen]
@@ -163,7 +164,7 @@ def write_defaults(chosen: dict, source: str, path: Path = DEFAULTS_FILE) -> dic
                           "or --merge the results.json of the folder that has them, then run again (finished runs "
                           "are kept)")
     defaults["gammas"] = {k: chosen[k]["gamma"] for k in wanted}
-    defaults["sweep"] = source
+    defaults["sweep"] = str(sweep_results)
     write_json_atomic(path, defaults)
     return defaults
 

@@ -53,7 +53,7 @@ CASES = {
     "eval ladder: missing tracker": (["eval", "ladder", "--trackers", "runs/missing", "--out", "lad"],
                                      "neither a baseline", {}),
     "eval ladder: missing --reuse": (["eval", "ladder", "--reuse", "no_such/matrix.json", "--out", "lad"],
-                                     "no such file (give the matrix.json", {}),
+                                     "no_such/matrix.json: no such file (a tables.json or matrix.json)", {}),
     "eval teams: not a team setup": (["eval", "teams", "--setups", "setup1"], "invalid choice 'setup1'", {}),
     "seeds: out under a file": (["experiments.seeds", "--out", "a_file/seeds"], "a_file is not a folder", {}),
     "ship: missing run folder": (["experiments.ship", "runs/missing", "new_tracker"], "is not a folder or model.zip",

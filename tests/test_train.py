@@ -233,7 +233,7 @@ def test_sweep_chooses_most_steps_then_least_error():
 @pytest.mark.fast
 def test_the_default_gammas_are_the_shipped_sweeps_choice():
     defaults = validated_defaults()
-    sweep = json.loads((ROOT / defaults["sweep"].split()[0]).read_text())
+    sweep = json.loads((ROOT / defaults["sweep"]).read_text())
     assert defaults["gammas"] == {key: pick["gamma"] for key, pick in sweep["chosen"].items()}
     assert defaults["protocol"] == TrainConfig().protocol
     resolved = TrainConfig(action_type="continuous", reward="hint").resolved()
@@ -247,13 +247,13 @@ def test_sweep_writes_the_chosen_gammas_into_the_training_defaults(tmp_path):
     before = json.loads(path.read_text())
     chosen = {f"{a}/{r}": {"gamma": g} for (a, r), g in zip(itertools.product(ACTION_TYPES, REWARD_TYPES),
                                                             (PAPER_GAMMA_GRID + PAPER_GAMMA_GRID)[:6], strict=True)}
-    written = write_defaults(chosen, "runs/x/results.json", path)
+    written = write_defaults(chosen, Path("runs/x/results.json"), path)
     assert json.loads(path.read_text()) == written
     assert written["gammas"]["discrete/negative"] == 0.01 and written["gammas"]["continuous/negative"] == 0.75
     assert written["budget_timesteps"] == before["budget_timesteps"] and written["sweep"] == "runs/x/results.json"
     del chosen["continuous/td"]
     with pytest.raises(ConfigError, match="continuous/td"):
-        write_defaults(chosen, "runs/x/results.json", path)
+        write_defaults(chosen, Path("runs/x/results.json"), path)
     assert json.loads(path.read_text()) == written  # nothing lost
     with pytest.raises(ConfigError, match="--merge"):
         SweepConfig(merge=(tmp_path / "missing.json",))
