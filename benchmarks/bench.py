@@ -112,7 +112,7 @@ PROG = "python -m benchmarks.bench"
 
 
 def floor_loop(shader: str):
-    """A timed loop of one physics step + one camera frame on the env's own scene."""
+    """A timed loop of one physics step + one camera frame (rendered and read back) on the env's own scene."""
     world = TrackingWorld(EnvConfig.from_kwargs(camera={"shader": shader}))
     world.reset(np.random.default_rng(0))
     scene, camera = world.scene, world.camera
@@ -123,7 +123,7 @@ def floor_loop(shader: str):
             scene.step()
             scene.update_render()
             camera.take_picture()
-            camera.get_picture("Color")
+            camera.get_picture(world.picture_name)
         return time.perf_counter() - start
 
     return loop, world.close

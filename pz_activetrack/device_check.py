@@ -29,7 +29,7 @@ def check(render: bool = False) -> str:
     try:
         import sapien
 
-        from .rendering import device_name, get_renderer
+        from .rendering import device_name, get_renderer, set_camera_shader
     except (ImportError, OSError) as exc:
         raise NoRenderingDeviceError(f"SAPIEN cannot be loaded: {exc}") from exc
 
@@ -42,6 +42,7 @@ def check(render: bool = False) -> str:
     builder = scene.create_actor_builder()
     builder.add_box_visual(half_size=[0.1, 0.1, 0.1], material=[1.0, 0.0, 0.0, 1.0])
     builder.build_static(name="probe")
+    set_camera_shader("minimal")  # SAPIEN's own, whatever an earlier scene of this process chose
     camera = scene.add_camera("probe", 64, 64, 1.0, 0.01, 10.0)
     camera.entity.set_pose(sapien.Pose([-1.0, 0.0, 0.0]))
     scene.update_render()

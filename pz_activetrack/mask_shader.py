@@ -8,19 +8,34 @@ carries both: the RGB channels are exactly those of SAPIEN's ``minimal`` (or
 bodies whose ``targetMask`` property is ``level`` (16 for the first target e-puck, one
 less for each further target, 1 for distractor e-pucks; set by
 :mod:`pz_activetrack.world`) and 0 elsewhere. Both equalities (image
-and pixel count against the segmentation picture) are tested over random episodes in ``tests/test_mask_shader.py``.
+and pixel count against the segmentation picture) are tested over random episodes of
+every kind of level in ``tests/test_mask_shader.py``.
 
 The shaders are not copies kept in this repository: :func:`mask_shader_dir` derives one
-from the shader of the SAPIEN that is installed, by the few edits in :data:`EDITS`,
-into a cache folder (``$PZ_ACTIVETRACK_CACHE``, else ``$XDG_CACHE_HOME/pz_activetrack``,
-else ``~/.cache/pz_activetrack``). If the installed shader no longer contains the lines
+from the shader of the SAPIEN that is installed, by the few edits in :data:`EDITS`
+(and without the files in :data:`DROPPED`), into a cache folder
+(``$PZ_ACTIVETRACK_CACHE``, else ``$XDG_CACHE_HOME/pz_activetrack``, else
+``~/.cache/pz_activetrack``). If the installed shader no longer contains the lines
 the edits expect (another SAPIEN version), it returns ``None`` and the world reads the
 segmentation picture instead (same results, one readback more), with a warning.
+:func:`read_rgba` reads a camera's frame as ``(H, W, 4)`` uint8 for either shader.
 
-How the mask travels: the G-buffer pass gets one more output, ``TargetMask`` (a
-``targetMask`` field added to the per-object uniform block, which SAPIEN fills from
-``RenderBodyComponent.set_property``); the composite pass samples it and writes it as
-the output alpha (which nothing else uses: SAPIEN's own alpha there is coverage).
+How the mask travels, per base shader:
+
+* ``minimal``: one pass. SAPIEN's ``minimal`` shader draws the scene into a float
+  G-buffer and then runs a full-screen composite pass that only blends in the
+  environment's background (black: no environment map is set) and writes 8-bit colour.
+  The derived shader writes the final pixel in the G-buffer pass itself, packed into one
+  ``uint`` (``packUnorm4x8``: the same rounding to 8 bits as a ``unorm`` attachment),
+  with the mask level as the alpha, and has no composite pass and no position /
+  segmentation output. On lavapipe that takes about a sixth off each frame
+  (docs/performance.md). Float outputs of that pass are alpha-blended by SAPIEN, which
+  is why the mask cannot ride in a float colour's alpha there; the packed ``uint`` is
+  not blended. The scenes have no translucent materials, so nothing else changes.
+* ``default``: its deferred lighting pass stays; the G-buffer pass gets one more output,
+  ``TargetMask`` (a ``targetMask`` field added to the per-object uniform block, which
+  SAPIEN fills from ``RenderBodyComponent.set_property``), and the composite pass
+  samples it and writes it as the output alpha (which nothing else uses).
 """
 
 from __future__ import annotations
@@ -32,10 +47,12 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import numpy as np
 import sapien
 
 MASK_PROPERTY = "targetMask"  # int in the shader's ObjectDataBuffer: the mask level (pz_activetrack.world)
 SHADER_NAME = "target_mask"  # the folder; its parent holds "common" for the includes
+PACKED_PICTURE = "PackedColor"  # the "minimal" derived shader's only colour output: RGBA8 in a uint32
 
 _OBJECT_BUFFER = "  float transparency;\n  int shadeFlat;\n} objectDataBuffer;"
 _OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_PROPERTY};\n}} objectDataBuffer;"
@@ -43,28 +60,22 @@ _OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_P
 # level / 16: 16 (target_0) -> 1.0 (alpha 255), 16 - j for target j, 1 (distractors) -> alpha 16, 0 -> 0
 _MASK_OUTPUT = f"  outTargetMask = vec4(vec3(float(objectDataBuffer.{MASK_PROPERTY}) / 16.0), 1.0);"
 
-# Per base shader: (file, line(s) in SAPIEN's shader, replacement). The G-buffer pass
-# gets a third output, TargetMask (1 on the target's fragments, 0 elsewhere; the
-# background stays cleared to 0), and the composite pass writes it as the colour alpha.
+# Per base shader: (file, line(s) in SAPIEN's shader, replacement); see the module
+# docstring for what each derived shader draws. The background stays cleared to 0.
 EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
     "minimal": (
         ("gbuffer.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
         ("gbuffer.frag", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
         ("gbuffer.frag",
+         "layout(location = 0) out vec4 outColorRaw;\n"
          "layout(location = 1) out ivec4 outPositionSegmentation;",
-         "layout(location = 1) out ivec4 outPositionSegmentation;\n"
-         "layout(location = 2) out vec4 outTargetMask;"),
+         f"layout(location = 0) out uint out{PACKED_PICTURE};"),
         ("gbuffer.frag",
+         "  outColorRaw = vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)), albedo.a);\n"
          "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
-         "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);\n" + _MASK_OUTPUT),
+         f"  out{PACKED_PICTURE} = packUnorm4x8(vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)),\n"
+         f"                                    float(objectDataBuffer.{MASK_PROPERTY}) / 16.0));"),
         ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
-        ("composite0.frag",
-         "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;",
-         "layout(set = 0, binding = 1) uniform sampler2D samplerGbufferDepth;\n"
-         "layout(set = 0, binding = 2) uniform sampler2D samplerTargetMask;"),
-        ("composite0.frag",
-         "  outColor.a = color.a;",
-         "  outColor.a = texture(samplerTargetMask, inUV).x;"),
     ),
     "default": (
         ("object_set.glsl", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),  # included by every pass
@@ -86,7 +97,27 @@ EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
     ),
 }
 
+# Files of SAPIEN's shader that the derived one leaves out ("minimal": its composite pass).
+DROPPED: dict[str, tuple[str, ...]] = {"minimal": ("composite0.frag", "composite.vert"), "default": ()}
+
 _cached: dict[str, Path | None] = {}
+
+
+def picture_name(base: str) -> str:
+    """The picture holding the RGB + mask frame of the shader derived from ``base``."""
+    return PACKED_PICTURE if base == "minimal" else "Color"
+
+
+def read_rgba(camera, name: str) -> np.ndarray:
+    """The camera's picture ``name`` as ``(H, W, 4)`` uint8: a packed picture's one ``uint32``
+    per pixel (red in the low byte; SAPIEN hands it over in the first of four channels)
+    split into its four bytes, or the colour picture, which :mod:`pz_activetrack.rendering`
+    has SAPIEN read back as 8-bit RGBA."""
+    picture = camera.get_picture(name)
+    if name != PACKED_PICTURE:
+        return picture
+    packed = np.ascontiguousarray(picture[..., 0] if picture.ndim == 3 else picture, dtype=np.dtype("<u4"))
+    return packed.view(np.uint8).reshape(*packed.shape, 4)
 
 
 def sapien_shader_root() -> Path:
@@ -104,7 +135,8 @@ def cache_root() -> Path:
 def derive_sources(base_dir: Path, base: str = "minimal") -> dict[str, str] | None:
     """The edited files ({name: text}) of SAPIEN's shader ``base`` in ``base_dir``, or
     None if an edit's anchor is missing."""
-    sources = {p.name: p.read_text() for p in sorted(base_dir.iterdir()) if p.is_file()}
+    sources = {p.name: p.read_text() for p in sorted(base_dir.iterdir())
+               if p.is_file() and p.name not in DROPPED[base]}
     for name, old, new in EDITS[base]:
         text = sources.get(name)
         if text is None or text.count(old) != 1:

@@ -27,7 +27,7 @@ from sapien import render
 
 from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
-from .mask_shader import MASK_PROPERTY, mask_shader_dir
+from .mask_shader import MASK_PROPERTY, mask_shader_dir, picture_name, read_rgba
 from .meshes import obstacles_mesh
 from .obstacles import sample_layout
 from .randomization import EpisodeAppearance, degrade, draw_appearance
@@ -99,6 +99,8 @@ class TrackingWorld:
         self._overview = None
         self._target_seg_ids = np.zeros(0, np.int32)
         self._target_mask = False  # target pixels counted from the colour alpha (mask shader)
+        self._shader = ""  # the camera shader (folder or SAPIEN name) of this scene, set with it
+        self._picture = "Color"  # the picture a frame is read from (pz_activetrack.mask_shader.picture_name)
         self._views: dict[str, View] = {}  # each tracker's last frame
         self.appearance: EpisodeAppearance | None = None  # the randomised look of the episode, if any
         self._noise_rng: np.random.Generator | None = None
@@ -136,7 +138,10 @@ class TrackingWorld:
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None
         self._target_mask = mask_dir is not None
-        set_camera_shader(str(mask_dir) if self._target_mask else cfg.camera.shader)
+        # the shader of this scene's cameras, and the picture each frame is read from
+        self._shader = str(mask_dir) if self._target_mask else cfg.camera.shader
+        self._picture = picture_name(cfg.camera.shader) if self._target_mask else "Color"
+        set_camera_shader(self._shader)
         scene = sapien.Scene()
         scene.set_timestep(cfg.world.physics_timestep_s)
         scene.set_ambient_light(list(AMBIENT_RGB))
@@ -423,7 +428,7 @@ class TrackingWorld:
         return view.image, view.target_pixels[0]
 
     def _read(self, camera) -> View:
-        picture = camera.get_picture("Color")
+        picture = read_rgba(camera, self._picture)
         n_targets = len(self._target_seg_ids)
         if self._target_mask:  # one readback: the masks are in the alpha channel
             alpha = picture[..., 3]
@@ -465,6 +470,12 @@ class TrackingWorld:
         if self.appearance is not None and self.appearance.degrades:
             image = degrade(image, self.appearance, self._noise_rng)
         return image
+
+    @property
+    def picture_name(self) -> str:
+        """The picture a tracker camera's frame is read from: RGB and target mask in one
+        (:func:`pz_activetrack.mask_shader.read_rgba` reads it as ``(H, W, 4)`` uint8)."""
+        return self._picture
 
     @property
     def distractor_pixels(self) -> int:
@@ -553,6 +564,7 @@ class TrackingWorld:
     def render_overview(self, size_px: int) -> np.ndarray:
         """Top-down frame following the robots, with the tracker's view inset (uint8 RGB)."""
         if self._overview is None:
+            set_camera_shader(self._shader)  # another scene may have chosen another one since
             self._overview = self.scene.add_camera("overview", size_px, size_px, 1.0, 0.05, 10.0)
         agents = [self.robots[name].pose2d() for name in (*self.tracker_names, *self.target_names)]
         cx, cy = sum(p[0] for p in agents) / len(agents), sum(p[1] for p in agents) / len(agents)
@@ -562,9 +574,9 @@ class TrackingWorld:
         )
         self.scene.update_render()
         self._overview.take_picture()
-        frame = _rgb_uint8(self._overview.get_picture("Color"))
+        frame = _rgb_uint8(read_rgba(self._overview, self._picture))
         self.camera.take_picture()
-        view = _rgb_uint8(self.camera.get_picture("Color"))
+        view = _rgb_uint8(read_rgba(self.camera, self._picture))
         scale = max(1, size_px // (3 * view.shape[1]))
         inset = np.repeat(np.repeat(view, scale, axis=0), scale, axis=1)
         h, w = inset.shape[:2]
@@ -584,7 +596,8 @@ class TrackingWorld:
 
 
 def _rgb_uint8(picture: np.ndarray) -> np.ndarray:
-    """RGB uint8 from a "Color" picture (uint8 as set by :mod:`.rendering`, or float)."""
+    """RGB uint8 from a colour picture (uint8 as set by :mod:`.rendering` or read by
+    :func:`.mask_shader.read_rgba`, or float)."""
     if picture.dtype == np.uint8:
         return np.ascontiguousarray(picture[..., :3])
     return (np.clip(picture[..., :3], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)

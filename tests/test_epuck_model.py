@@ -13,6 +13,7 @@ from sapien import render
 from pz_activetrack.config import CameraConfig, EnvConfig, EpuckSpec
 from pz_activetrack.epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
 from pz_activetrack.epuck_model import ROBOT_APPEARANCES, body_color, detail_mesh
+from pz_activetrack.mask_shader import read_rgba
 from pz_activetrack.world import TARGET, TRACKER, TrackingWorld
 
 SPEC = EpuckSpec()
@@ -178,7 +179,7 @@ def test_the_robots_own_model_never_shows_in_its_camera(world):
     robot.place(0.0, 0.0, 0.0)
     world.scene.update_render()
     own.take_picture()
-    assert np.array_equal(own.get_picture("Color")[..., :3], coloured)
+    assert np.array_equal(read_rgba(own, world.picture_name)[..., :3], coloured)
 
 
 @pytest.mark.fast

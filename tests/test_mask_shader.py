@@ -23,23 +23,30 @@ def _play(setup: str, mask: bool, episodes: int, steps: int, shader: str = "mini
                        "target_0": rng.uniform(-1, 1, 2).astype(np.float32)}
             obs, rewards, terms, truncs, infos = env.step(actions)
             record.append((obs["tracker_0"].copy(), rewards["tracker_0"], terms["tracker_0"],
-                           truncs["tracker_0"], infos["tracker_0"]["target_pixels"]))
+                           truncs["tracker_0"], infos["tracker_0"]["target_pixels"],
+                           infos["tracker_0"]["distractor_pixels"]))
     env.close()
     return record
 
 
-@pytest.mark.parametrize("setup, shader", [("setup1", "minimal"), ("obstacles", "minimal"), ("obstacles", "default")])
+# setup1: the paper's coloured robots; obstacles: scene rebuilt per layout, both shaders;
+# crowd_test: e-puck models, distractors, randomised floors, lights and camera model
+@pytest.mark.parametrize("setup, shader", [("setup1", "minimal"), ("obstacles", "minimal"), ("obstacles", "default"),
+                                           ("crowd_test", "minimal")])
 def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup, shader):
     with_mask = _play(setup, True, episodes=6, steps=60, shader=shader)
     with_segmentation = _play(setup, False, episodes=6, steps=60, shader=shader)
     assert len(with_mask) == len(with_segmentation)
-    pixels = []
+    pixels, distractor_pixels = [], []
     for a, b in zip(with_mask, with_segmentation, strict=True):
         assert np.array_equal(a[0], b[0])  # the camera image, bit for bit
         assert a[1:] == b[1:]  # reward, termination, truncation, visible target pixels
-        pixels += a[4:]
+        pixels += a[4:5]
+        distractor_pixels += a[5:]
     # not vacuous: random driving loses the target (0 pixels) and sees it near and far
     assert min(pixels) == 0 and max(pixels) > 300 and any(0 < p < 100 for p in pixels)
+    if setup == "crowd_test":
+        assert max(distractor_pixels) > 50
 
 
 @pytest.mark.fast
@@ -47,7 +54,12 @@ def test_mask_shader_plays_the_same_episodes_as_the_segmentation_picture(setup, 
 def test_every_edit_finds_its_line_in_the_installed_sapien(base):
     sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / base, base)
     assert sources is not None
-    assert "samplerTargetMask" in sources["composite0.frag"] and "outTargetMask =" in sources["gbuffer.frag"]
+    if base == "minimal":  # one pass: the packed colour + mask is the G-buffer's only output
+        assert f"out{mask_shader.PACKED_PICTURE} = packUnorm4x8(" in sources["gbuffer.frag"]
+        assert "outColorRaw" not in sources["gbuffer.frag"] and "outPositionSegmentation" not in sources["gbuffer.frag"]
+        assert not set(mask_shader.DROPPED["minimal"]) & set(sources)
+    else:
+        assert "samplerTargetMask" in sources["composite0.frag"] and "outTargetMask =" in sources["gbuffer.frag"]
     block = sources["gbuffer.vert" if base == "minimal" else "object_set.glsl"]
     assert f"int {mask_shader.MASK_PROPERTY};" in block
 
@@ -57,7 +69,7 @@ def test_changed_sapien_shader_falls_back_to_segmentation(tmp_path, monkeypatch)
     (fake / "minimal").mkdir(parents=True)
     (fake / "common").mkdir()
     for path in (mask_shader.sapien_shader_root() / "minimal").iterdir():
-        (fake / "minimal" / path.name).write_text(path.read_text().replace("outColor.a = color.a;", "outColor.a = 1;"))
+        (fake / "minimal" / path.name).write_text(path.read_text().replace("outColorRaw", "outColorLinear"))
     monkeypatch.setattr(mask_shader, "sapien_shader_root", lambda: fake)
     with pytest.warns(RuntimeWarning, match="segmentation picture instead"):
         assert mask_shader.mask_shader_dir() is None
