@@ -30,9 +30,10 @@ How the mask travels, per base shader:
   with the mask level as the alpha, and has no composite pass and no position /
   segmentation output. On lavapipe every pass has a fixed cost per frame that a 64 x 64
   frame does not amortise; without this one every env part of the benchmark ran faster,
-  by 3-42 % in paired runs (docs/performance.md, "The one-pass camera shader"). Float outputs of that pass are alpha-blended by SAPIEN, which
-  is why the mask cannot ride in a float colour's alpha there; the packed ``uint`` is
-  not blended. The scenes have no translucent materials, so nothing else changes.
+  by 3-42 % in paired runs (docs/performance.md, "The one-pass camera shader"). Float
+  outputs of that pass are alpha-blended by SAPIEN, which is why the mask cannot ride
+  in a float colour's alpha there; the packed ``uint`` is not blended. The scenes have
+  no translucent materials, so nothing else changes.
 * ``default``: its deferred lighting pass stays; the G-buffer pass gets one more output,
   ``TargetMask`` (a ``targetMask`` field added to the per-object uniform block, which
   SAPIEN fills from ``RenderBodyComponent.set_property``), and the composite pass
