@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -46,3 +47,18 @@ def test_same_seed_same_episode_across_processes():
         assert result.returncode == 0, result.stderr
         digests.append(result.stdout.strip())
     assert digests == [here, here]
+
+
+RECORDED = json.loads((Path(__file__).parent / "data" / "episode_digests.json").read_text())["digests"]
+
+
+@pytest.mark.parametrize("case", sorted(RECORDED))
+def test_ladder_levels_play_the_recorded_episodes(case):
+    """The ladder's tables (results/ladder) and the team results were made with these
+    episodes: any change to the scene, the rendering (the one-pass shader), the camera
+    model or the order of random draws that alters one bit of an observation, reward or
+    info shows here. The digests were recorded on lavapipe; another Vulkan driver may
+    rasterise differently, which is why the paper-table replay (test_replay.py) and
+    this test are read on the CI machine's lavapipe."""
+    setup, seed = case.split()
+    assert rollout_digest("continuous", int(seed), STEPS, setup=setup) == RECORDED[case]
