@@ -9,7 +9,7 @@ bodies whose ``targetMask`` property is ``level`` (16 for the first target e-puc
 less for each further target, 1 for distractor e-pucks; set by
 :mod:`pz_activetrack.world`) and 0 elsewhere. Both equalities (image
 and pixel count against the segmentation picture) are tested over random episodes of
-every kind of level in ``tests/test_mask_shader.py``.
+setup 1, the obstacle setup and ``crowd_test`` in ``tests/test_mask_shader.py``.
 
 The shaders are not copies kept in this repository: :func:`mask_shader_dir` derives one
 from the shader of the SAPIEN that is installed, by the few edits in :data:`EDITS`
