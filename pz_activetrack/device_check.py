@@ -29,7 +29,7 @@ def check(render: bool = False) -> str:
     try:
         import sapien
 
-        from .rendering import device_name, get_renderer, set_camera_shader
+        from .rendering import COLOR_PICTURE, device_name, get_renderer, set_camera_shader
     except (ImportError, OSError) as exc:
         raise NoRenderingDeviceError(f"SAPIEN cannot be loaded: {exc}") from exc
 
@@ -47,7 +47,7 @@ def check(render: bool = False) -> str:
     camera.entity.set_pose(sapien.Pose([-1.0, 0.0, 0.0]))
     scene.update_render()
     camera.take_picture()
-    rgb = camera.get_picture("Color")
+    rgb = camera.get_picture(COLOR_PICTURE)
     if rgb.shape[:2] != (64, 64) or not np.isfinite(rgb).all() or rgb[..., 0].max() <= 0:
         raise NoRenderingDeviceError("the Vulkan device rendered an empty or invalid frame")
     return description

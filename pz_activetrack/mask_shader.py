@@ -52,6 +52,8 @@ from pathlib import Path
 import numpy as np
 import sapien
 
+from .rendering import COLOR_PICTURE
+
 MASK_PROPERTY = "targetMask"  # int in the shader's ObjectDataBuffer: the mask level (pz_activetrack.world)
 SHADER_NAME = "target_mask"  # the folder; its parent holds "common" for the includes
 PACKED_PICTURE = "PackedColor"  # the "minimal" derived shader's only colour output: RGBA8 in a uint32
@@ -107,7 +109,7 @@ _cached: dict[str, Path | None] = {}
 
 def picture_name(base: str) -> str:
     """The picture holding the RGB + mask frame of the shader derived from ``base``."""
-    return PACKED_PICTURE if base == "minimal" else "Color"
+    return PACKED_PICTURE if base == "minimal" else COLOR_PICTURE
 
 
 def read_rgba(camera, name: str) -> np.ndarray:

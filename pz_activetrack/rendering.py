@@ -37,6 +37,7 @@ RENDER_DEVICE_ENV = "PZ_ACTIVETRACK_RENDER_DEVICE"
 LAVAPIPE_THREADS_ENV = "LP_NUM_THREADS"
 RENDER_AFFINITY_ENV = "PZ_ACTIVETRACK_RENDER_AFFINITY"
 RENDER_AFFINITIES = ("follow", "free")
+COLOR_PICTURE = "Color"  # SAPIEN's name of a camera's colour picture
 
 
 def single_threaded_lavapipe() -> None:
@@ -72,7 +73,7 @@ def get_renderer():
             _start_following(thread_ids() - before)
         # Read colour back as 8-bit RGBA: 4x fewer bytes than float32 and no conversion.
         # This is a process-wide SAPIEN setting.
-        sapien.render.set_picture_format("Color", "r8g8b8a8unorm")
+        sapien.render.set_picture_format(COLOR_PICTURE, "r8g8b8a8unorm")
     return _renderer
 
 

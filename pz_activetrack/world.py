@@ -31,7 +31,7 @@ from .mask_shader import MASK_PROPERTY, mask_shader_dir, picture_name, read_rgba
 from .meshes import obstacles_mesh
 from .obstacles import sample_layout
 from .randomization import EpisodeAppearance, degrade, draw_appearance
-from .rendering import follow_render_threads, get_renderer, set_camera_shader
+from .rendering import COLOR_PICTURE, follow_render_threads, get_renderer, set_camera_shader
 
 TRACKER = "tracker_0"
 TARGET = "target_0"
@@ -100,7 +100,7 @@ class TrackingWorld:
         self._target_seg_ids = np.zeros(0, np.int32)
         self._target_mask = False  # target pixels counted from the colour alpha (mask shader)
         self._shader = ""  # the camera shader (folder or SAPIEN name) of this scene, set with it
-        self._picture = "Color"  # the picture a frame is read from (pz_activetrack.mask_shader.picture_name)
+        self._picture = COLOR_PICTURE  # the picture a frame is read from (pz_activetrack.mask_shader.picture_name)
         self._views: dict[str, View] = {}  # each tracker's last frame
         self.appearance: EpisodeAppearance | None = None  # the randomised look of the episode, if any
         self._noise_rng: np.random.Generator | None = None
@@ -140,7 +140,7 @@ class TrackingWorld:
         self._target_mask = mask_dir is not None
         # the shader of this scene's cameras, and the picture each frame is read from
         self._shader = str(mask_dir) if self._target_mask else cfg.camera.shader
-        self._picture = picture_name(cfg.camera.shader) if self._target_mask else "Color"
+        self._picture = picture_name(cfg.camera.shader) if self._target_mask else COLOR_PICTURE
         set_camera_shader(self._shader)
         scene = sapien.Scene()
         scene.set_timestep(cfg.world.physics_timestep_s)
