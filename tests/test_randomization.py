@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from pz_activetrack.randomization import (
     SPLIT_HUE_RANGES_TURNS,
@@ -290,6 +292,25 @@ def test_jpeg_changes_a_checkerboard_without_drawing():
     assert out.dtype == np.uint8 and out.shape == board.shape
     assert (out != board).mean() > 0.1
     assert rng.bit_generator.state == state  # JPEG is deterministic
+
+
+def test_jpeg_matches_pillows_round_trip():
+    """The camera model's JPEG (OpenCV's codec) gives the pixels of Pillow's encode and
+    decode, so that either library's round trip makes the same episodes."""
+    rng = np.random.default_rng(6)
+    y, x = np.indices((64, 64))
+    for i in range(40):
+        if i % 2:
+            image = rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)
+        else:  # smooth: a gradient with a few hard edges, like a rendered floor
+            image = np.stack([(x * 4 + i) % 256, (y * 3) % 256, ((x + y) // 9) * 20 % 256], axis=2).astype(np.uint8)
+        quality = int(rng.integers(1, 96))
+        buffer = io.BytesIO()
+        Image.fromarray(image).save(buffer, format="JPEG", quality=quality)
+        buffer.seek(0)
+        with Image.open(buffer) as decoded:
+            pillow = np.array(decoded.convert("RGB"))
+        assert np.array_equal(degrade(image, _clean(jpeg_quality=quality), rng), pillow), quality
 
 
 def test_degrade_rejects_other_images():
