@@ -10,6 +10,7 @@ shape while each obstacle keeps its own collision shape
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -29,31 +30,50 @@ _CUBE_FACES = (
 )
 
 
-def _box(spec: ObstacleSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    half = np.array(spec.size_m) / 2
+@functools.cache
+def _unit_box() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The cube of corners (+-1, +-1, +-1): (vertices, normals, triangles), four vertices
+    per face so that each face is flat-shaded."""
     vertices, normals, triangles = [], [], []
     for normal, corners in _CUBE_FACES:
         start = len(vertices)
-        vertices += [np.array(c) * half for c in corners]
+        vertices += corners
         normals += [normal] * 4
         triangles += [(start, start + 1, start + 2), (start, start + 2, start + 3)]
-    return np.array(vertices), np.array(normals, float), np.array(triangles)
+    return _frozen(np.array(vertices, float)), _frozen(np.array(normals, float)), _frozen(np.array(triangles))
 
 
-def _cylinder(spec: ObstacleSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    radius, height = spec.size_m[0] / 2, spec.size_m[2]
+@functools.cache
+def _unit_cylinder() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An upright cylinder's ring of unit directions, its normals and triangles: side
+    vertices (bottom ring, top ring), top cap ring, top centre (the bottom is never seen)."""
     angles = np.linspace(0.0, 2 * math.pi, CYLINDER_SEGMENTS, endpoint=False)
     ring = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], axis=1)
     n = CYLINDER_SEGMENTS
-    bottom, top = ring * radius + [0, 0, -height / 2], ring * radius + [0, 0, height / 2]
-    vertices = [bottom, top, top, [[0, 0, height / 2]]]  # sides (bottom, top), top cap ring, top centre
-    normals = [ring, ring, np.tile([0, 0, 1.0], (n, 1)), [[0, 0, 1.0]]]
+    normals = np.concatenate([ring, ring, np.tile([0, 0, 1.0], (n, 1)), [[0, 0, 1.0]]])
     triangles = []
     for i in range(n):
         j = (i + 1) % n
         triangles += [(i, j, n + j), (i, n + j, n + i)]  # side quad
-        triangles.append((2 * n + i, 2 * n + j, 3 * n))  # top cap (the bottom is never seen)
-    return np.concatenate(vertices), np.concatenate(normals), np.array(triangles)
+        triangles.append((2 * n + i, 2 * n + j, 3 * n))  # top cap
+    return _frozen(ring), _frozen(normals), _frozen(np.array(triangles))
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)  # shared by every layout's mesh
+    return array
+
+
+def _box(spec: ObstacleSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    vertices, normals, triangles = _unit_box()
+    return vertices * (np.array(spec.size_m) / 2), normals, triangles
+
+
+def _cylinder(spec: ObstacleSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    radius, height = spec.size_m[0] / 2, spec.size_m[2]
+    ring, normals, triangles = _unit_cylinder()
+    bottom, top = ring * radius + [0, 0, -height / 2], ring * radius + [0, 0, height / 2]
+    return np.concatenate([bottom, top, top, [[0, 0, height / 2]]]), normals, triangles
 
 
 def obstacles_mesh(obstacles: tuple[ObstacleSpec, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

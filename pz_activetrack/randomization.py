@@ -646,6 +646,19 @@ def _gaussian_table() -> np.ndarray:
     return table
 
 
+_WORDS_OF_64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.SFC64, np.random.Philox)
+
+
+def _random_bits16(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+    """16 uniform random bits per element: the bit generator's 64-bit outputs cut into four
+    16-bit words, low word first (the draws ``rng.integers(0, 2**16, dtype=np.uint16)`` makes
+    from a fresh PCG64, at a third of its cost), for the 64-bit generators; else ``integers``."""
+    count = math.prod(shape)
+    if isinstance(rng.bit_generator, _WORDS_OF_64) and count % 4 == 0:
+        return rng.bit_generator.random_raw(count // 4).astype("<u8", copy=False).view("<u2").reshape(shape)
+    return rng.integers(0, 1 << 16, shape, dtype=np.uint16)
+
+
 def _jpeg(image: np.ndarray, quality: int) -> np.ndarray:
     """Encode an RGB uint8 image as a baseline JPEG (4:2:0, libjpeg's quality scaling) and
     decode it again. OpenCV's codec writes the same bytes as Pillow's and decodes them to the
@@ -660,7 +673,8 @@ def _jpeg(image: np.ndarray, quality: int) -> np.ndarray:
 def degrade(image: np.ndarray, appearance: EpisodeAppearance, rng: np.random.Generator) -> np.ndarray:
     """The camera model on an ``(H, W, 3)`` uint8 image: motion blur along the episode's line,
     then Gaussian noise drawn fresh from ``rng`` (independent per pixel and channel; 16 random
-    bits per value through an inverse-CDF table, see :func:`_gaussian_table`), then JPEG
+    bits per value, :func:`_random_bits16`, through an inverse-CDF table, :func:`_gaussian_table`),
+    then JPEG
     encoding and decoding. Returns a new uint8 image of the same shape, or ``image`` itself
     (no copy, no draw from ``rng``) when the episode degrades nothing."""
     if not appearance.degrades:
@@ -671,7 +685,7 @@ def degrade(image: np.ndarray, appearance: EpisodeAppearance, rng: np.random.Gen
     if appearance.blur_length_px > 1:
         work = _motion_blur(image, appearance.blur_length_px, appearance.blur_angle_rad)
     if appearance.noise_sigma > 0:
-        noise = _gaussian_table().take(rng.integers(0, 1 << 16, image.shape, dtype=np.uint16))
+        noise = _gaussian_table().take(_random_bits16(rng, image.shape))
         noise *= np.float32(appearance.noise_sigma)
         noise += image if work is None else work
         work = noise

@@ -29,7 +29,7 @@ from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
 from .mask_shader import MASK_PROPERTY, mask_shader_dir, picture_name, read_rgba
 from .meshes import obstacles_mesh
-from .obstacles import sample_layout
+from .obstacles import bounding_radius_m, sample_layout
 from .randomization import EpisodeAppearance, degrade, draw_appearance
 from .rendering import COLOR_PICTURE, follow_render_threads, get_renderer, set_camera_shader
 
@@ -131,9 +131,7 @@ class TrackingWorld:
         cfg = self.config
         self.obstacles = obstacles
         self._obstacle_circles = np.array(
-            [(o.position_m[0], o.position_m[1],
-              math.hypot(o.size_m[0], o.size_m[1]) / 2 if o.shape == "box" else o.size_m[0] / 2)
-             for o in obstacles], np.float64,
+            [(o.position_m[0], o.position_m[1], bounding_radius_m(o)) for o in obstacles], np.float64,
         ).reshape(-1, 3).T
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None

@@ -18,6 +18,7 @@ from pz_activetrack.randomization import (
     TEXTURE_GENERATORS,
     EpisodeAppearance,
     RandomizationConfig,
+    _random_bits16,
     degrade,
     draw_appearance,
 )
@@ -311,6 +312,20 @@ def test_jpeg_matches_pillows_round_trip():
         with Image.open(buffer) as decoded:
             pillow = np.array(decoded.convert("RGB"))
         assert np.array_equal(degrade(image, _clean(jpeg_quality=quality), rng), pillow), quality
+
+
+def test_noise_bits_are_the_generators_16_bit_draws():
+    """The camera noise's random bits equal NumPy's uint16 draws from the same PCG64 state,
+    and leave the generator where those draws leave it."""
+    for seed in range(5):
+        fast, reference = np.random.default_rng([seed, 1]), np.random.default_rng([seed, 1])
+        for shape in ((64, 64, 3), (8, 6, 3)):
+            assert np.array_equal(_random_bits16(fast, shape),
+                                  reference.integers(0, 1 << 16, shape, dtype=np.uint16))
+        assert fast.random() == reference.random()
+    odd = np.random.default_rng(0)  # a count that is no multiple of 4: NumPy's own draws
+    assert np.array_equal(_random_bits16(odd, (5, 3)),
+                          np.random.default_rng(0).integers(0, 1 << 16, (5, 3), dtype=np.uint16))
 
 
 def test_degrade_rejects_other_images():
