@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 
@@ -34,3 +35,18 @@ def test_lockstep_processes_step_together():
     assert locked["steps_per_s"] == pytest.approx(fast + slow)
     with pytest.raises(ValueError, match="multiple of W"):
         measure_arena_processes(5, 2, warmup=5, window_s=0.5, lockstep=False)
+
+
+def test_thread_profile_splits_the_step_between_python_and_the_renderer(tmp_path):
+    from benchmarks.threads import main as threads_main
+
+    out = tmp_path / "threads.json"
+    assert threads_main(["--steps", "800", "--warmup", "50", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    (stepping,) = [t["cpu_ms_per_step"] for t in data["threads"] if t["thread"] == "the stepping (Python) thread"]
+    others = [t["cpu_ms_per_step"] for t in data["threads"] if t["thread"] != "the stepping (Python) thread"]
+    assert stepping > 0.05
+    assert max(others) > 0.05  # the Vulkan submit thread executes the camera's frames
+    # no thread is busier than the wall clock, and all of them together fit on the machine's cores
+    assert max(stepping, *others) <= data["wall_ms_per_step"] * 1.05
+    assert data["cpu_ms_per_step_all_threads"] <= data["wall_ms_per_step"] * (os.cpu_count() or 1) * 1.05

@@ -69,6 +69,7 @@ CASES = {
     "bench: out under a file": (["benchmarks.bench", "--parts", "minimal", "--out", "a_file/bench.json"],
                                 "a_file is not a folder", {}),
     "memory: unknown setup": (["benchmarks.memory", "--setup", "nope"], "invalid choice 'nope'", {}),
+    "threads: no steps": (["benchmarks.threads", "--steps", "0"], "--steps must be >= 1", {}),
     "privileged_reference: out is a folder": (["benchmarks.privileged_reference", "--out", "a_folder"],
                                               "it is a folder", {}),
     "demo: no Vulkan device": (["pz_activetrack.demo", "--max-cycles", "5", "--out", "dm"],
