@@ -53,7 +53,7 @@ SPLIT_HUE_RANGES_TURNS: Mapping[str, tuple[tuple[float, float], ...]] = MappingP
 WOOD_HUE_BAND_TURNS = (0.05, 0.12)  # natural wood browns; wood keeps to it where the split allows
 MIN_TEXTURE_SIZE_PX = 32  # the smallest texture every family can divide into whole cells
 MAX_TEXTURE_SIZE_PX = 1024
-JPEG_QUALITY_LIMITS = (1, 95)  # libjpeg quality; above 95 the quantisation all but vanishes: no camera model
+JPEG_QUALITY_LIMITS = (1, 95)  # libjpeg quality; above 95 the image is all but lossless: nothing degraded
 MAX_CAMERA_POSITION_JITTER_M = 0.01  # the e-puck camera sits 28 mm above the floor, 30 mm forward
 MAX_CAMERA_ANGLE_JITTER_RAD = math.pi / 4
 MIN_LIGHT_ELEVATION_RAD = math.radians(10.0)  # the sun never grazes the floor: z stays < 0
@@ -646,15 +646,13 @@ def _gaussian_table() -> np.ndarray:
     return table
 
 
-_WORDS_OF_64 = (np.random.PCG64, np.random.PCG64DXSM, np.random.SFC64, np.random.Philox)
-
-
 def _random_bits16(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
-    """16 uniform random bits per element: the bit generator's 64-bit outputs cut into four
-    16-bit words, low word first (the draws ``rng.integers(0, 2**16, dtype=np.uint16)`` makes
-    from a fresh PCG64, at a third of its cost), for the 64-bit generators; else ``integers``."""
+    """16 uniform random bits per element. On a PCG64 generator (the world's), its 64-bit
+    outputs cut into four 16-bit words, low word first: the values and the generator state of
+    ``rng.integers(0, 2**16, shape, dtype=np.uint16)`` (whenever no half-used 32-bit draw is
+    pending, as after any whole-array draw), at a third of its cost; else those draws."""
     count = math.prod(shape)
-    if isinstance(rng.bit_generator, _WORDS_OF_64) and count % 4 == 0:
+    if isinstance(rng.bit_generator, np.random.PCG64) and count % 4 == 0:
         return rng.bit_generator.random_raw(count // 4).astype("<u8", copy=False).view("<u2").reshape(shape)
     return rng.integers(0, 1 << 16, shape, dtype=np.uint16)
 
@@ -674,8 +672,7 @@ def degrade(image: np.ndarray, appearance: EpisodeAppearance, rng: np.random.Gen
     """The camera model on an ``(H, W, 3)`` uint8 image: motion blur along the episode's line,
     then Gaussian noise drawn fresh from ``rng`` (independent per pixel and channel; 16 random
     bits per value, :func:`_random_bits16`, through an inverse-CDF table, :func:`_gaussian_table`),
-    then JPEG
-    encoding and decoding. Returns a new uint8 image of the same shape, or ``image`` itself
+    then JPEG encoding and decoding. Returns a new uint8 image of the same shape, or ``image`` itself
     (no copy, no draw from ``rng``) when the episode degrades nothing."""
     if not appearance.degrades:
         return image
