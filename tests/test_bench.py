@@ -8,6 +8,7 @@ import os
 import pytest
 
 from benchmarks.bench import main
+from benchmarks.threads import main as threads_main
 
 
 def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):
@@ -38,8 +39,6 @@ def test_lockstep_processes_step_together():
 
 
 def test_thread_profile_splits_the_step_between_python_and_the_renderer(tmp_path):
-    from benchmarks.threads import main as threads_main
-
     out = tmp_path / "threads.json"
     assert threads_main(["--steps", "800", "--warmup", "50", "--quiet", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
