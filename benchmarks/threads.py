@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pz_activetrack import setups
+from pz_activetrack.affinity import thread_ids
 from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, run_main
 from pz_activetrack.exceptions import ConfigError
@@ -32,7 +33,7 @@ _CLOCK_TICKS_PER_S = os.sysconf("SC_CLK_TCK")
 def thread_cpu_s() -> dict[int, tuple[str, float]]:
     """Every thread of this process: ``{thread id: (name, user + system CPU seconds)}``."""
     out = {}
-    for tid in os.listdir("/proc/self/task"):
+    for tid in sorted(thread_ids()):
         try:
             with open(f"/proc/self/task/{tid}/comm") as handle:
                 name = handle.read().strip()

@@ -62,7 +62,8 @@ _OBJECT_BUFFER = "  float transparency;\n  int shadeFlat;\n} objectDataBuffer;"
 _OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_PROPERTY};\n}} objectDataBuffer;"
 
 # level / 16: 16 (target_0) -> 1.0 (alpha 255), 16 - j for target j, 1 (distractors) -> alpha 16, 0 -> 0
-_MASK_OUTPUT = f"  outTargetMask = vec4(vec3(float(objectDataBuffer.{MASK_PROPERTY}) / 16.0), 1.0);"
+_MASK_VALUE = f"float(objectDataBuffer.{MASK_PROPERTY}) / 16.0"  # the level as a [0, 1] channel
+_MASK_OUTPUT = f"  outTargetMask = vec4(vec3({_MASK_VALUE}), 1.0);"
 
 # Per base shader: (file, line(s) in SAPIEN's shader, replacement); see the module
 # docstring for what each derived shader draws. The background stays cleared to 0.
@@ -78,7 +79,7 @@ EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
          "  outColorRaw = vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)), albedo.a);\n"
          "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
          f"  out{PACKED_PICTURE} = packUnorm4x8(vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)),\n"
-         f"                                    float(objectDataBuffer.{MASK_PROPERTY}) / 16.0));"),
+         f"                                    {_MASK_VALUE}));"),
         ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
     ),
     "default": (
