@@ -268,9 +268,10 @@ class ActiveTrackingEnv(ParallelEnv):
         self._step = 0
         self._phase = "running"
         self._world.request_view()
-        views = self._read_views()
         pairs = {tracker: self._world.evaluate(tracker, self._assignment.target_of[tracker])
                  for tracker in self.trackers}
+        visible = self._visible_fractions(self.trackers)
+        views = self._read_views()
         for name, policy in self._distractors.items():
             policy.reset(derived_seed(seed, name))
         self._distractor_obs = {name: self._anchored_observation(name) for name in self._distractors}
@@ -283,7 +284,7 @@ class ActiveTrackingEnv(ParallelEnv):
         observations, infos = {}, {}
         for tracker, geometry in pairs.items():
             observations[tracker] = self._image(views[tracker].image)
-            infos[tracker] = self._info(tracker, geometry, views[tracker], 0.0, 0.0)
+            infos[tracker] = self._info(tracker, geometry, views[tracker], visible[tracker], 0.0, 0.0)
         for target in self.targets:
             observations[target] = self._target_observation(target, self._nearest_tracker_geometry(target, pairs))
             infos[target] = {**infos[self._assignment.reporter(target)], "reward_zero_sum": 0.0, "reward_shaping": 0.0}
@@ -342,13 +343,14 @@ class ActiveTrackingEnv(ParallelEnv):
                       for target in targets}
         for name in self._distractors:
             self._distractor_obs[name] = self._anchored_observation(name)
+        visible = self._visible_fractions(trackers)
         views = self._read_views()
         lost = self._lost(trackers, views)
         out_of_time = self._step >= self.config.max_cycles
         rewards = {tracker: float(terms[tracker].total) for tracker in trackers}
         observations = {tracker: self._image(views[tracker].image) for tracker in trackers}
-        infos = {tracker: self._info(tracker, pairs[tracker], views[tracker], terms[tracker].distance,
-                                     terms[tracker].angle) for tracker in trackers}
+        infos = {tracker: self._info(tracker, pairs[tracker], views[tracker], visible[tracker],
+                                     terms[tracker].distance, terms[tracker].angle) for tracker in trackers}
         terminations = {tracker: lost[tracker] for tracker in trackers}
         no_tracker_left = all(lost.values())
         for target in targets:
@@ -473,7 +475,14 @@ class ActiveTrackingEnv(ParallelEnv):
         return total, target_zero_sum(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
                                       *errors)
 
-    def _info(self, tracker: str, geometry, view, reward_distance: float, reward_angle: float) -> dict:
+    def _visible_fractions(self, trackers: list[str]) -> dict[str, float]:
+        """``info["target_visible_fraction"]`` of each tracker (:mod:`pz_activetrack.visibility`):
+        geometry only, so the steps compute it while the camera frames render."""
+        return {tracker: target_visible_fraction(self._world, tracker, self._assignment.target_of[tracker])
+                for tracker in trackers}
+
+    def _info(self, tracker: str, geometry, view, visible_fraction: float, reward_distance: float,
+              reward_angle: float) -> dict:
         """The info dict of ``tracker``: the keys and types of :data:`INFO_FIELDS`."""
         target = self._assignment.target_of[tracker]
         errors = self._tracking_errors(geometry)
@@ -487,7 +496,7 @@ class ActiveTrackingEnv(ParallelEnv):
             "distance_error": errors[0],
             "angle_error": errors[1],
             "target_pixels": view.target_pixels[index],
-            "target_visible_fraction": target_visible_fraction(self._world, tracker, target),
+            "target_visible_fraction": visible_fraction,
             "distractor_pixels": view.distractor_pixels,
             "lost_steps": lost_steps,
             "step": self._step,

@@ -668,22 +668,41 @@ def _jpeg(image: np.ndarray, quality: int) -> np.ndarray:
     return cv2.imdecode(encoded, cv2.IMREAD_COLOR_RGB | cv2.IMREAD_IGNORE_ORIENTATION)
 
 
-def degrade(image: np.ndarray, appearance: EpisodeAppearance, rng: np.random.Generator) -> np.ndarray:
+def camera_noise(appearance: EpisodeAppearance, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray | None:
+    """The Gaussian pixel noise :func:`degrade` adds to one frame of ``shape`` (float32, already
+    times the episode's sigma), drawn from ``rng``; None (no draw) when the episode adds none.
+    It does not depend on the image, so a caller may draw it while the frame renders and hand
+    it to :func:`degrade`: the same draw and the same pixels as letting ``degrade`` draw."""
+    if appearance.noise_sigma <= 0:
+        return None
+    noise = _gaussian_table().take(_random_bits16(rng, shape))
+    noise *= np.float32(appearance.noise_sigma)
+    return noise
+
+
+def degrade(image: np.ndarray, appearance: EpisodeAppearance, rng: np.random.Generator | None = None,
+            noise: np.ndarray | None = None) -> np.ndarray:
     """The camera model on an ``(H, W, 3)`` uint8 image: motion blur along the episode's line,
     then Gaussian noise drawn fresh from ``rng`` (independent per pixel and channel; 16 random
     bits per value, :func:`_random_bits16`, through an inverse-CDF table, :func:`_gaussian_table`),
-    then JPEG encoding and decoding. Returns a new uint8 image of the same shape, or ``image`` itself
-    (no copy, no draw from ``rng``) when the episode degrades nothing."""
+    then JPEG encoding and decoding. ``noise``, from :func:`camera_noise`, is that noise drawn
+    ahead (it is consumed: degrade adds the image into it); then ``rng`` is not used. Returns a
+    new uint8 image of the same shape, or ``image`` itself (no copy, no draw from ``rng``) when
+    the episode degrades nothing."""
     if not appearance.degrades:
         return image
     if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         _fail(f"degrade: image must be an (H, W, 3) uint8 array, got {image.dtype} {image.shape}")
+    if appearance.noise_sigma > 0 and noise is None:
+        if rng is None:
+            _fail("degrade: this episode adds pixel noise; pass rng, or noise from camera_noise()")
+        noise = camera_noise(appearance, image.shape, rng)
+    if noise is not None and noise.shape != image.shape:
+        _fail(f"degrade: noise of shape {noise.shape} for an image of shape {image.shape}")
     work: np.ndarray | None = None
     if appearance.blur_length_px > 1:
         work = _motion_blur(image, appearance.blur_length_px, appearance.blur_angle_rad)
-    if appearance.noise_sigma > 0:
-        noise = _gaussian_table().take(_random_bits16(rng, image.shape))
-        noise *= np.float32(appearance.noise_sigma)
+    if noise is not None:
         noise += image if work is None else work
         work = noise
     out = image

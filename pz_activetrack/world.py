@@ -30,7 +30,7 @@ from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
 from .mask_shader import MASK_PROPERTY, mask_shader_dir, picture_name, read_rgba
 from .meshes import obstacles_mesh
 from .obstacles import bounding_radius_m, sample_layout
-from .randomization import EpisodeAppearance, degrade, draw_appearance
+from .randomization import EpisodeAppearance, camera_noise, degrade, draw_appearance
 from .rendering import COLOR_PICTURE, follow_render_threads, get_renderer, set_camera_shader
 
 TRACKER = "tracker_0"
@@ -104,6 +104,7 @@ class TrackingWorld:
         self._views: dict[str, View] = {}  # each tracker's last frame
         self.appearance: EpisodeAppearance | None = None  # the randomised look of the episode, if any
         self._noise_rng: np.random.Generator | None = None
+        self._pending_noise: dict[str, np.ndarray] = {}  # per camera: its next frame's noise, drawn ahead
         self._poses: dict[str, tuple[float, float, float]] = {}  # this step's readings (see pose)
         self._distractor_seg_ids = np.zeros(0, np.int32)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
@@ -274,6 +275,7 @@ class TrackingWorld:
     def reset(self, rng: np.random.Generator) -> None:
         """Draw the episode's start poses (and obstacle layout), build the scene if it is
         missing or its obstacles change, and pose the robots."""
+        self._pending_noise.clear()  # drawn for a frame of the episode before, never read
         poses = self._draw_start_poses(rng)
         obstacles = self.config.world.obstacles
         field = self.config.world.obstacle_field
@@ -413,10 +415,17 @@ class TrackingWorld:
         self.scene.update_render()
         for camera in self.cameras.values():
             camera.take_picture()
+        if self.appearance is not None and self.appearance.noise_sigma > 0:
+            # the frames' pixel noise, drawn while they render (the same draws, in camera order,
+            # that reading them would make; a second request before a read keeps the first's)
+            shape = (self.config.camera.height_px, self.config.camera.width_px, 3)
+            for name in self.cameras:
+                if name not in self._pending_noise:
+                    self._pending_noise[name] = camera_noise(self.appearance, shape, self._noise_rng)
 
     def read_views(self) -> dict[str, View]:
         """Every tracker's frame requested last, with its target and distractor pixel counts."""
-        self._views = {name: self._read(camera) for name, camera in self.cameras.items()}
+        self._views = {name: self._read(name, camera) for name, camera in self.cameras.items()}
         return self._views
 
     def read_view(self) -> tuple[np.ndarray, int]:
@@ -425,8 +434,9 @@ class TrackingWorld:
         view = self.read_views()[TRACKER]
         return view.image, view.target_pixels[0]
 
-    def _read(self, camera) -> View:
+    def _read(self, name: str, camera) -> View:
         picture = read_rgba(camera, self._picture)
+        noise = self._pending_noise.pop(name, None)
         n_targets = len(self._target_seg_ids)
         if self._target_mask:  # one readback: the masks are in the alpha channel
             alpha = picture[..., 3]
@@ -434,12 +444,12 @@ class TrackingWorld:
                 target = int(np.count_nonzero(alpha >= TARGET_ALPHA_MIN))
                 distractors = (int(np.count_nonzero(alpha >= DISTRACTOR_ALPHA_MIN)) - target
                                if self._distractor_seg_ids.size else 0)
-                return View(self._camera_image(picture), (target,), distractors, alpha)
+                return View(self._camera_image(picture, noise), (target,), distractors, alpha)
             levels = (alpha.astype(np.uint16) * MASK_LEVELS + 127) // 255
             counts = np.bincount(levels.ravel(), minlength=MASK_LEVELS + 1)
-            return View(self._camera_image(picture), tuple(int(counts[mask_level(j)]) for j in range(n_targets)),
+            return View(self._camera_image(picture, noise), tuple(int(counts[mask_level(j)]) for j in range(n_targets)),
                         int(counts[MASK_DISTRACTOR]), levels)
-        image = self._camera_image(picture)
+        image = self._camera_image(picture, noise)
         name, channel = self._segmentation
         seg = camera.get_picture(name)[..., channel]
         targets = tuple(int(np.count_nonzero(seg == i)) for i in self._target_seg_ids)
@@ -462,11 +472,12 @@ class TrackingWorld:
         self.request_view()
         return self.read_view()
 
-    def _camera_image(self, picture: np.ndarray) -> np.ndarray:
-        """RGB of the tracker's picture, through the randomised camera model if any."""
+    def _camera_image(self, picture: np.ndarray, noise: np.ndarray | None) -> np.ndarray:
+        """RGB of the tracker's picture, through the randomised camera model if any (``noise``:
+        its pixel noise drawn ahead by :meth:`request_view`, or None to draw it now)."""
         image = _rgb_uint8(picture)
         if self.appearance is not None and self.appearance.degrades:
-            image = degrade(image, self.appearance, self._noise_rng)
+            image = degrade(image, self.appearance, self._noise_rng, noise)
         return image
 
     @property

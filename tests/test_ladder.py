@@ -53,6 +53,25 @@ def test_randomised_looks_differ_between_episodes_and_splits(closing):
     assert test.unwrapped._world.appearance.texture_family not in {look.texture_family for look in looks}
 
 
+def test_a_frame_draws_its_camera_noise_once_however_often_it_is_requested(closing):
+    """The world draws a frame's pixel noise while it renders; asking for the same frame again
+    before reading it keeps that draw, so the noise stream (and every later frame) stays the one
+    a single request gives, and a new episode drops a draw nobody read."""
+    once, twice = (closing(setups.make_parallel_env("randomized_test")) for _ in range(2))
+    for env in (once, twice):
+        env.reset(seed=7)
+    for _ in range(3):
+        once.unwrapped._world.request_view()
+        for _ in range(2):
+            twice.unwrapped._world.request_view()
+        a, b = once.unwrapped._world.read_views(), twice.unwrapped._world.read_views()
+        assert np.array_equal(a["tracker_0"].image, b["tracker_0"].image)
+    twice.unwrapped._world.request_view()  # never read
+    first, _ = once.reset(seed=8)
+    second, _ = twice.reset(seed=8)
+    assert np.array_equal(first["tracker_0"], second["tracker_0"])
+
+
 def test_distractor_pixels_are_counted_apart_from_the_target(closing):
     """A distractor parked between the tracker and the target hides it: its pixels count
     as distractor pixels, the target's drop, in the mask alpha as in the segmentation."""

@@ -19,6 +19,7 @@ from pz_activetrack.randomization import (
     EpisodeAppearance,
     RandomizationConfig,
     _random_bits16,
+    camera_noise,
     degrade,
     draw_appearance,
 )
@@ -326,6 +327,27 @@ def test_noise_bits_are_the_generators_16_bit_draws():
     odd = np.random.default_rng(0)  # a count that is no multiple of 4: NumPy's own draws
     assert np.array_equal(_random_bits16(odd, (5, 3)),
                           np.random.default_rng(0).integers(0, 1 << 16, (5, 3), dtype=np.uint16))
+
+
+def test_noise_drawn_ahead_degrades_like_noise_drawn_inside():
+    """The world draws a frame's noise while it renders (camera_noise) and hands it to degrade:
+    the same pixels, and the generator left in the same state, as degrade drawing it."""
+    image = np.random.default_rng(4).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    app = _appearance(noise_sigma=6.0, blur_length_px=5, blur_angle_rad=0.4, jpeg_quality=40)
+    inside, ahead = np.random.default_rng(5), np.random.default_rng(5)
+    for _ in range(3):
+        expected = degrade(image, app, inside)
+        assert np.array_equal(degrade(image, app, noise=camera_noise(app, image.shape, ahead)), expected)
+    assert inside.bit_generator.state == ahead.bit_generator.state
+    assert camera_noise(_clean(), image.shape, ahead) is None
+
+
+def test_degrade_needs_a_source_of_noise():
+    image = _grey()
+    with pytest.raises(ValueError, match="camera_noise"):
+        degrade(image, _clean(noise_sigma=1.0))
+    with pytest.raises(ValueError, match="shape"):
+        degrade(image, _clean(noise_sigma=1.0), noise=np.zeros((8, 8, 3), np.float32))
 
 
 def test_degrade_rejects_other_images():
