@@ -620,15 +620,18 @@ def _blur_taps(length_px: int, angle_rad: float) -> tuple[tuple[int, int, int], 
 
 
 def _motion_blur(image: np.ndarray, length_px: int, angle_rad: float) -> np.ndarray:
-    """Mean of the image shifted along the line (edges repeated), as float32."""
+    """Mean of the image shifted along the line (edges repeated), as float32. The shifted uint8
+    images are summed as integers (at most 255 x 64 fits 16 bits), which float32 holds exactly,
+    so the mean is the same as summing in float32, at less than half the cost."""
     taps = _blur_taps(length_px, angle_rad)
     pad = max(max(abs(dy), abs(dx)) for dy, dx, _ in taps)
-    padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge")
+    padded = cv2.copyMakeBorder(image, pad, pad, pad, pad, cv2.BORDER_REPLICATE).astype(np.uint16)
     h, w = image.shape[:2]
-    out = np.zeros(image.shape, np.float32)
+    total = np.zeros(image.shape, np.uint16)
     for dy, dx, count in taps:
         window = padded[pad + dy: pad + dy + h, pad + dx: pad + dx + w]
-        out += window if count == 1 else np.float32(count) * window
+        total += window if count == 1 else np.uint16(count) * window
+    out = total.astype(np.float32)
     out *= np.float32(1.0 / length_px)
     return out
 

@@ -18,6 +18,8 @@ from pz_activetrack.randomization import (
     TEXTURE_GENERATORS,
     EpisodeAppearance,
     RandomizationConfig,
+    _blur_taps,
+    _motion_blur,
     _random_bits16,
     camera_noise,
     degrade,
@@ -340,6 +342,20 @@ def test_noise_drawn_ahead_degrades_like_noise_drawn_inside():
         assert np.array_equal(degrade(image, app, noise=camera_noise(app, image.shape, ahead)), expected)
     assert inside.bit_generator.state == ahead.bit_generator.state
     assert camera_noise(_clean(), image.shape, ahead) is None
+
+
+@pytest.mark.parametrize("length", [2, 3, 5, 9, 64])
+def test_motion_blur_is_the_float32_mean_of_the_shifted_images(length):
+    image = np.random.default_rng(length).integers(0, 256, (64, 64, 3), dtype=np.uint8)
+    for angle in (0.0, 0.7, math.pi / 2, 2.9):
+        taps = _blur_taps(length, angle)
+        pad = max(max(abs(dy), abs(dx)) for dy, dx, _ in taps)
+        padded = np.pad(image, ((pad, pad), (pad, pad), (0, 0)), mode="edge").astype(np.float32)
+        mean = np.zeros(image.shape, np.float32)
+        for dy, dx, count in taps:
+            mean += np.float32(count) * padded[pad + dy: pad + dy + 64, pad + dx: pad + dx + 64]
+        mean *= np.float32(1.0 / length)
+        assert np.array_equal(_motion_blur(image, length, angle), mean), angle
 
 
 def test_degrade_needs_a_source_of_noise():
