@@ -267,11 +267,10 @@ class ActiveTrackingEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._step = 0
         self._phase = "running"
-        self._world.request_view()
+        self._world.request_view()  # the first frame renders while the rest is computed
         pairs = {tracker: self._world.evaluate(tracker, self._assignment.target_of[tracker])
                  for tracker in self.trackers}
         visible = self._visible_fractions(self.trackers)
-        views = self._read_views()
         for name, policy in self._distractors.items():
             policy.reset(derived_seed(seed, name))
         self._distractor_obs = {name: self._anchored_observation(name) for name in self._distractors}
@@ -281,12 +280,15 @@ class ActiveTrackingEnv(ParallelEnv):
         if self.config.assignment == "coverage":
             self._errors.update(self._best_errors(pairs)[0])
             self._lost_steps = {"team": 0}
+        target_obs = {target: self._target_observation(target, self._nearest_tracker_geometry(target, pairs))
+                      for target in self.targets}
+        views = self._read_views()
         observations, infos = {}, {}
         for tracker, geometry in pairs.items():
             observations[tracker] = self._image(views[tracker].image)
             infos[tracker] = self._info(tracker, geometry, views[tracker], visible[tracker], 0.0, 0.0)
         for target in self.targets:
-            observations[target] = self._target_observation(target, self._nearest_tracker_geometry(target, pairs))
+            observations[target] = target_obs[target]
             infos[target] = {**infos[self._assignment.reporter(target)], "reward_zero_sum": 0.0, "reward_shaping": 0.0}
         return observations, infos
 
@@ -314,8 +316,8 @@ class ActiveTrackingEnv(ParallelEnv):
                 wheel_speeds[name] = (0.0, 0.0)
         limit = self.config.epuck.max_wheel_speed_rad_s
         for name, policy in self._distractors.items():
-            left, right = np.clip(np.asarray(policy.act(self._distractor_obs[name]), np.float64), -1.0, 1.0)
-            wheel_speeds[name] = (float(left) * limit, float(right) * limit)
+            left, right = (min(max(float(v), -1.0), 1.0) for v in policy.act(self._distractor_obs[name]))
+            wheel_speeds[name] = (left * limit, right * limit)
         self._world.step(wheel_speeds)
         self._step += 1
         self._phase = "stepping"
