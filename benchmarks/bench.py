@@ -14,6 +14,12 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **level-SETUP**: the same for any named setup (e.g. ``level-crowd_test`` against
   ``level-setup2``: what the ladder's distractors, randomisation and e-puck models cost;
   ``level-teams_2v2`` ... ``level-teams_4v4``: every tracker acting, one env step each);
+* **steered-SETUP**: the tracker-only env of a setup with every tracker steered by the
+  privileged PI controller (:class:`pz_activetrack.controllers.PrivilegedTracker`, on the
+  true distance and bearing in ``info``; its cost included) instead of random actions: the
+  episodes run their full length, as under a tracker that keeps its target (evaluation, a
+  trained tracker), so the per-episode reset weighs what it weighs there; random actions
+  lose the target within about 60 steps and reset that often;
 * **supersuit-1 / supersuit-2**: the training pipeline's SB3 vector env (SuperSuit
   ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
   2 envs in 2 processes, random actions, total env steps/s;
@@ -63,6 +69,7 @@ from pz_activetrack import setups
 from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
 from pz_activetrack.config import EnvConfig
+from pz_activetrack.controllers import PrivilegedTracker
 from pz_activetrack.exceptions import ConfigError
 from pz_activetrack.rendering import device_name, get_renderer
 from pz_activetrack.vector import VectorTrackingEnv
@@ -84,7 +91,7 @@ PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-
          "train-1", "train-2", "train-arenas-2", "train-arenas-4", "train-workers-4", "train-bf16-1",
          "train-bf16-arenas-4", "train-bf16-workers-4")
 # Parts named by a pattern (any numbers): the fixed names above, or these.
-PART_PATTERNS = (r"level-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+", r"independent-\d+",
+PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+", r"independent-\d+",
                  r"vector-(async-)?\d+x\d+(-nopin)?", r"(arenas|lockstep)-\d+x\d+",
                  r"train(-bf16)?(-arenas|-workers)?-\d+")
 # Suffixes that run any part with one environment variable changed (in its fresh process).
@@ -211,6 +218,30 @@ def measure_wrapper(steps: int, warmup: int, setup: str = "setup1") -> dict:
     return {"steps_per_s": rate}
 
 
+def measure_steered(steps: int, warmup: int, setup: str) -> dict:
+    """The tracker-only env of ``setup`` with every tracker steered by the privileged PI
+    controller (a tracker that keeps its target: episodes run their full length); env
+    steps/s and the mean episode length (steps) over the run."""
+    env = setups.make_env(setup)
+    controllers = {agent: PrivilegedTracker(env.unwrapped.config) for agent in env.possible_agents}
+    _, infos = env.reset(seed=0)
+    state = {"infos": infos, "steps": 0, "episodes": 1}
+
+    def step():
+        if not env.agents:
+            _, state["infos"] = env.reset()
+            state["episodes"] += 1
+            for controller in controllers.values():
+                controller.reset()
+        infos = state["infos"]
+        state["infos"] = env.step({agent: controllers[agent].act(infos[agent]) for agent in env.agents})[4]
+        state["steps"] += 1
+
+    rate = _timed(step, steps, warmup)
+    env.close()
+    return {"steps_per_s": rate, "steps_per_episode": state["steps"] / state["episodes"]}
+
+
 def measure_supersuit(n_envs: int, steps: int, warmup: int) -> dict:
     venv = make_vec_env("setup1", {"action_type": "discrete"}, n_envs=n_envs, n_cpus=n_envs, seed=0)
     return _vector_rate(venv, venv.action_space, n_envs, steps, warmup)
@@ -283,6 +314,8 @@ def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int, 
         result = measure_wrapper(steps, warmup)
     elif part.startswith("level-"):
         result = measure_wrapper(steps, warmup, part.removeprefix("level-"))
+    elif part.startswith("steered-"):
+        result = measure_steered(steps, warmup, part.removeprefix("steered-"))
     elif part.startswith("supersuit-"):
         result = measure_supersuit(int(part.split("-")[1]), steps, warmup)
     elif part.startswith("arenas-"):

@@ -27,6 +27,16 @@ def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):
     assert "| arenas-2 |" in printed and "Vulkan device" in printed
 
 
+def test_steered_part_keeps_the_target_for_the_whole_run(tmp_path):
+    """``steered-SETUP`` drives the tracker with the privileged controller: no episode ends
+    within a run far shorter than an episode, unlike random actions (``level-SETUP``)."""
+    out = tmp_path / "bench.json"
+    assert main(["--parts", "steered-setup1", "--steps", "150", "--warmup", "20", "--quiet", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["results"]
+    assert "error" not in row and row["steps_per_s"] > 50
+    assert row["steps_per_episode"] == 170  # warm-up and timed steps, one episode
+
+
 def test_lockstep_processes_step_together():
     from benchmarks.parallel import measure_arena_processes
 
