@@ -91,8 +91,8 @@ PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-
          "train-1", "train-2", "train-arenas-2", "train-arenas-4", "train-workers-4", "train-bf16-1",
          "train-bf16-arenas-4", "train-bf16-workers-4")
 # Parts named by a pattern (any numbers): the fixed names above, or these.
-PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+", r"independent-\d+",
-                 r"vector-(async-)?\d+x\d+(-nopin)?", r"(arenas|lockstep)-\d+x\d+",
+PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+",
+                 r"independent-\d+", r"vector-(async-)?\d+x\d+(-nopin)?", r"(arenas|lockstep)-\d+x\d+",
                  r"train(-bf16)?(-arenas|-workers)?-\d+")
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
