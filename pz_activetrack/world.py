@@ -410,7 +410,9 @@ class TrackingWorld:
     def request_view(self) -> None:
         """Start rendering every tracker's camera for the current poses. The renderer works
         while Python goes on; :meth:`read_view` / :meth:`read_views` wait for the frames.
-        The env computes geometry, rewards and the targets' sensing in between."""
+        The env computes geometry, rewards, the targets' sensing and the sight lines in
+        between, and this method draws the frames' pixel noise (randomised levels) before it
+        returns, so that all of it runs while the renderer's thread draws."""
         follow_render_threads()
         self.scene.update_render()
         for camera in self.cameras.values():
