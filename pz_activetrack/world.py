@@ -427,7 +427,7 @@ class TrackingWorld:
 
     def read_views(self) -> dict[str, View]:
         """Every tracker's frame requested last, with its target and distractor pixel counts."""
-        self._views = {name: self._read(name, camera) for name, camera in self.cameras.items()}
+        self._views = {tracker: self._read(tracker, camera) for tracker, camera in self.cameras.items()}
         return self._views
 
     def read_view(self) -> tuple[np.ndarray, int]:
@@ -436,9 +436,9 @@ class TrackingWorld:
         view = self.read_views()[TRACKER]
         return view.image, view.target_pixels[0]
 
-    def _read(self, name: str, camera) -> View:
+    def _read(self, tracker: str, camera) -> View:
         picture = read_rgba(camera, self._picture)
-        noise = self._pending_noise.pop(name, None)
+        noise = self._pending_noise.pop(tracker, None)
         n_targets = len(self._target_seg_ids)
         if self._target_mask:  # one readback: the masks are in the alpha channel
             alpha = picture[..., 3]
