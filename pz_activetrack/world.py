@@ -104,7 +104,7 @@ class TrackingWorld:
         self._views: dict[str, View] = {}  # each tracker's last frame
         self.appearance: EpisodeAppearance | None = None  # the randomised look of the episode, if any
         self._noise_rng: np.random.Generator | None = None
-        self._pending_noise: dict[str, np.ndarray] = {}  # per camera: its next frame's noise, drawn ahead
+        self._pending_noise: dict[str, np.ndarray | None] = {}  # per camera: its next frame's noise, drawn ahead
         self._poses: dict[str, tuple[float, float, float]] = {}  # this step's readings (see pose)
         self._distractor_seg_ids = np.zeros(0, np.int32)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
@@ -417,9 +417,10 @@ class TrackingWorld:
         self.scene.update_render()
         for camera in self.cameras.values():
             camera.take_picture()
-        if self.appearance is not None and self.appearance.noise_sigma > 0:
-            # the frames' pixel noise, drawn while they render (the same draws, in camera order,
-            # that reading them would make; a second request before a read keeps the first's)
+        if self.appearance is not None:
+            # the frames' pixel noise (None for an episode without), drawn while they render: the
+            # same draws, in camera order, that reading them would make; a second request before
+            # a read keeps the first's
             shape = (self.config.camera.height_px, self.config.camera.width_px, 3)
             for name in self.cameras:
                 if name not in self._pending_noise:
