@@ -40,7 +40,10 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * suffixes run any part with one setting changed: ``-ompactive``: ``OMP_WAIT_POLICY=ACTIVE``
   (torch's threads spin; :mod:`train` sets ``PASSIVE``); ``-follow``:
   ``PZ_ACTIVETRACK_RENDER_AFFINITY=follow`` (the renderer's threads follow the stepping
-  thread's core, :func:`pz_activetrack.rendering.follow_render_threads`);
+  thread's core, :func:`pz_activetrack.rendering.follow_render_threads`); ``-pin``:
+  ``PZ_ACTIVETRACK_RENDER_AFFINITY=pin`` (every thread of the part's process on one core,
+  :func:`pz_activetrack.rendering.pin_to_one_core`; ``independent-N-pin``: process ``i`` on
+  core ``i``);
 
 and each part's peak resident memory (MB, its process and its workers). ``--repeat R``
 runs the list R times, interleaved (absolute rates drift on shared machines: compare
@@ -71,7 +74,7 @@ from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, 
 from pz_activetrack.config import EnvConfig
 from pz_activetrack.controllers import PrivilegedTracker
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.rendering import device_name, get_renderer
+from pz_activetrack.rendering import RENDER_AFFINITY_ENV, device_name, get_renderer
 from pz_activetrack.vector import VectorTrackingEnv
 from pz_activetrack.world import TrackingWorld
 from train.config import TrainConfig
@@ -97,7 +100,8 @@ PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersu
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
     "-ompactive": ("OMP_WAIT_POLICY", "ACTIVE"),  # torch's threads spin (train sets PASSIVE)
-    "-follow": ("PZ_ACTIVETRACK_RENDER_AFFINITY", "follow"),  # the renderer's threads follow (rendering.py)
+    "-follow": (RENDER_AFFINITY_ENV, "follow"),  # the renderer's threads follow (rendering.py)
+    "-pin": (RENDER_AFFINITY_ENV, "pin"),  # the whole process on one core (rendering.pin_to_one_core)
 }
 
 
@@ -400,7 +404,7 @@ class BenchCommand(OutputOptions):
 
     parts: tuple[str, ...] = PARTS
     """what to measure (default: all): the names listed in the module docstring, any numbers in the
-    patterns (e.g. independent-4, vector-16x2, train-workers-8), suffixes -ompactive / -follow"""
+    patterns (e.g. independent-4, vector-16x2, train-workers-8), suffixes -ompactive / -follow / -pin"""
     steps: int = 5000
     """timed env steps per part"""
     warmup: int = 300

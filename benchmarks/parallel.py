@@ -20,12 +20,14 @@ Every part counts env steps over the same window (``--window`` seconds) after a 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import time
 
 import numpy as np
 
 from pz_activetrack import setups
 from pz_activetrack.affinity import pin_process, usable_cores
+from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 from pz_activetrack.vector import VectorTrackingEnv
 from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
 
@@ -35,7 +37,12 @@ def _action_pool(n: int, size: int = 1024, seed: int = 0) -> np.ndarray:
 
 
 def _solo(seed: int, warmup: int, window_s: float, barrier, conn) -> None:
-    """One independent env process: warm up, wait for the others, step for the window."""
+    """One independent env process: warm up, wait for the others, step for the window.
+    With ``PZ_ACTIVETRACK_RENDER_AFFINITY=pin`` process ``seed`` (its rank) is pinned to core
+    ``seed`` first, so that the processes do not pin themselves to one shared core."""
+    if os.environ.get(RENDER_AFFINITY_ENV) == "pin":
+        cores = usable_cores()
+        pin_process(cores[seed % len(cores)])  # before the renderer exists, as a vector env's worker
     env = setups.make_env("setup1")
     pool = _action_pool(env.action_space("tracker_0").n, seed=seed)
     env.reset(seed=seed)

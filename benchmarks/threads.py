@@ -8,6 +8,8 @@ and the threads the libraries started (lavapipe's Vulkan submit thread, which ex
 the camera's command buffers, Mesa's shader-cache thread, OpenBLAS's idle workers).
 A thread busy for less than the wall time waits for another one: the difference between
 the wall time and the busiest thread's CPU time is hand-off latency on the critical path.
+``PZ_ACTIVETRACK_RENDER_AFFINITY`` applies as in any env process (``pin``: every thread on
+one core); the JSON records it.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pz_activetrack.affinity import thread_ids
 from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, run_main
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 from train.config import SetupName
 
 PROG = "python -m benchmarks.threads"
@@ -97,6 +100,7 @@ def measure(args: ThreadsCommand) -> int:
               "env_steps_per_s": round(args.steps / wall_s, 1),
               "cpu_ms_per_step_all_threads": round(sum(t["cpu_ms_per_step"] for t in threads), 3),
               "threads": sorted(threads, key=lambda t: -t["cpu_ms_per_step"]),
+              "render_affinity": os.environ.get(RENDER_AFFINITY_ENV, "free"),
               "date": time.strftime("%Y-%m-%d")}
     write_json_atomic(args.out, result)
     info(result)

@@ -28,7 +28,7 @@ import warnings
 
 import sapien
 
-from .affinity import CoreFollower, thread_ids
+from .affinity import CoreFollower, current_core, pin_process, thread_ids, usable_cores
 from .exceptions import NoRenderingDeviceError
 
 _renderer = None
@@ -36,7 +36,7 @@ _follower: CoreFollower | None = None  # the renderer's threads, kept on the ste
 RENDER_DEVICE_ENV = "PZ_ACTIVETRACK_RENDER_DEVICE"
 LAVAPIPE_THREADS_ENV = "LP_NUM_THREADS"
 RENDER_AFFINITY_ENV = "PZ_ACTIVETRACK_RENDER_AFFINITY"
-RENDER_AFFINITIES = ("follow", "free")
+RENDER_AFFINITIES = ("follow", "free", "pin")
 COLOR_PICTURE = "Color"  # SAPIEN's name of a camera's colour picture
 
 
@@ -84,6 +84,25 @@ def _start_following(threads: set[int]) -> None:
         raise ValueError(f"{RENDER_AFFINITY_ENV}={mode!r}: choose one of {RENDER_AFFINITIES}")
     if mode == "follow" and threads and "llvmpipe" in device_summary():
         _follower = CoreFollower(threads)
+    elif mode == "pin":
+        pin_to_one_core()
+
+
+def pin_to_one_core() -> int | None:
+    """``PZ_ACTIVETRACK_RENDER_AFFINITY=pin``: every thread of this process, the calling one
+    included, kept on the core the calling thread runs on (the first usable core where that
+    cannot be asked). The Python thread and the renderer's queue thread then hand over on one
+    core: no hand-off waits for a sleeping core to wake, which on a 2-core virtual machine
+    made one env process 1.2-1.7x faster (docs/performance.md). Threads started later
+    inherit the core, torch's included, so this is for processes that step envs (samplers,
+    evaluation workers, one process of N independent ones pinned by its launcher), not for
+    one that also trains on several cores. Returns the core, or None where threads cannot
+    be pinned."""
+    cores = usable_cores()
+    core = current_core()
+    if core not in cores:
+        core = cores[0]
+    return core if pin_process(core) else None
 
 
 def follow_render_threads() -> None:

@@ -7,8 +7,9 @@ import os
 
 import pytest
 
-from benchmarks.bench import main
+from benchmarks.bench import known_part, main, split_part
 from benchmarks.threads import main as threads_main
+from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 
 
 def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):
@@ -59,3 +60,12 @@ def test_thread_profile_splits_the_step_between_python_and_the_renderer(tmp_path
     # no thread is busier than the wall clock, and all of them together fit on the machine's cores
     assert max(stepping, *others) <= data["wall_ms_per_step"] * 1.05
     assert data["cpu_ms_per_step_all_threads"] <= data["wall_ms_per_step"] * (os.cpu_count() or 1) * 1.05
+
+
+@pytest.mark.fast
+def test_suffixes_name_the_setting_their_part_runs_with():
+    assert split_part("independent-2-pin") == ("independent-2", {RENDER_AFFINITY_ENV: "pin"})
+    assert split_part("minimal-follow") == ("minimal", {RENDER_AFFINITY_ENV: "follow"})
+    assert split_part("vector-8x2-nopin") == ("vector-8x2-nopin", {})  # its own part, not a suffix
+    assert known_part("level-crowd_test-pin") and known_part("vector-8x2-nopin")
+    assert not known_part("minimal-pinned")

@@ -116,6 +116,36 @@ def test_render_threads_follow_the_stepping_threads_core_when_asked():
     assert result == "OK"
 
 
+_PIN_PROBE = """
+import os, numpy as np, pz_activetrack
+from pz_activetrack import affinity
+env = pz_activetrack.parallel_env(); env.reset(seed=0)
+env.step({"tracker_0": 12, "target_0": np.zeros(2)})
+masks = {tid: frozenset(os.sched_getaffinity(tid)) for tid in affinity.thread_ids()}
+assert len(masks) > 1, masks  # the renderer's threads exist
+assert len(set(masks.values())) == 1 and len(next(iter(masks.values()))) == 1, masks
+print(sorted(next(iter(masks.values())))[0])
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity") or len(os.sched_getaffinity(0)) < 2,
+                    reason="Linux, 2 cores or more")
+def test_pin_puts_every_thread_of_the_process_on_one_core():
+    """With PZ_ACTIVETRACK_RENDER_AFFINITY=pin, the stepping thread and the renderer's threads
+    share one core of those the process may use, and the env steps there."""
+    core = int(_probe(_PIN_PROBE, **{rendering.RENDER_AFFINITY_ENV: "pin"}))
+    assert core in os.sched_getaffinity(0)
+
+
+def test_an_unknown_render_affinity_is_a_clear_error():
+    probe = "import pz_activetrack\npz_activetrack.parallel_env().reset(seed=0)\n"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[1],
+                          env={**os.environ, rendering.RENDER_AFFINITY_ENV: "pinned"})
+    assert done.returncode != 0
+    assert "PZ_ACTIVETRACK_RENDER_AFFINITY='pinned': choose one of ('follow', 'free', 'pin')" in done.stderr
+
+
 def test_render_threads_stay_free_by_default():
     probe = ("import numpy as np, pz_activetrack\nfrom pz_activetrack import rendering\n"
              "env = pz_activetrack.parallel_env(); env.reset(seed=0)\n"
