@@ -26,7 +26,7 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
   **arenas-ExW** / **lockstep-ExW**: E arenas in W pinned processes stepping on their own /
   in lock-step with no parent (:mod:`benchmarks.parallel`: what synchronous stepping costs);
-* **independent-N** (N = cores by default), **vector-ExW[-nopin]**, **vector-async-ExW**:
+* **independent-N** (N = cores by default), **vector-ExW[-nopin][-nobatch]**, **vector-async-ExW**:
   the whole machine: N independent env processes at once (the reference), and
   :func:`pz_activetrack.make_vector_env` with E envs in W worker processes, each over
   the same ``--window`` (:mod:`benchmarks.parallel`); every row gets its ratio to the
@@ -95,7 +95,7 @@ PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-
          "train-bf16-arenas-4", "train-bf16-workers-4")
 # Parts named by a pattern (any numbers): the fixed names above, or these.
 PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+",
-                 r"independent-\d+", r"vector-(async-)?\d+x\d+(-nopin)?", r"(arenas|lockstep)-\d+x\d+",
+                 r"independent-\d+", r"vector-(async-)?\d+x\d+(-nopin)?(-nobatch)?", r"(arenas|lockstep)-\d+x\d+",
                  r"train(-bf16)?(-arenas|-workers)?-\d+")
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
@@ -303,10 +303,10 @@ def measure_train(n_envs: int, steps: int, backend: str = "supersuit", precision
 def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int, window_s: float = 5.0) -> dict:
     """Measure one part in this process (see module docstring)."""
     name, part = part, split_part(part)[0]  # suffixes act through the environment (_in_child)
-    vector = re.fullmatch(r"vector-(async-)?(\d+)x(\d+)(-nopin)?", part)
+    vector = re.fullmatch(r"vector-(async-)?(\d+)x(\d+)(-nopin)?(-nobatch)?", part)
     if vector:
         result = measure_vector(int(vector[2]), int(vector[3]), warmup, window_s, pin=not vector[4],
-                                asynchronous=bool(vector[1]))
+                                asynchronous=bool(vector[1]), batch_scheduling=not vector[5])
     elif arena_processes := re.fullmatch(r"(arenas|lockstep)-(\d+)x(\d+)", part):
         result = measure_arena_processes(int(arena_processes[2]), int(arena_processes[3]), warmup, window_s,
                                          lockstep=arena_processes[1] == "lockstep")

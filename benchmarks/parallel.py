@@ -6,7 +6,8 @@ independent env processes, and the Gymnasium vector env of worker processes.
   for the same wall-clock window after a barrier: their total steps/s is what the machine
   gives to env processes that share nothing, the figure a vector env is held against;
 * ``vector-ExW``: :func:`pz_activetrack.make_vector_env` with E envs in W workers, pinned
-  (``-nopin``: left to the scheduler), stepped synchronously with random actions;
+  (``-nopin``: left to the scheduler) and under ``SCHED_BATCH`` (``-nobatch``: the default
+  policy), stepped synchronously with random actions;
 * ``vector-async-ExW``: the same with ``batch_size`` = one worker's envs, stepped with
   ``send``/``recv`` (EnvPool style: each worker steps again as soon as it is done);
 * ``arenas-ExW`` / ``lockstep-ExW``: W processes, each pinned to a core with E/W arenas of
@@ -83,12 +84,13 @@ def _run_processes(context, processes: int, target, *args) -> dict:
 
 
 def measure_vector(num_envs: int, num_workers: int, warmup: int, window_s: float, pin: bool = True,
-                   asynchronous: bool = False) -> dict:
+                   asynchronous: bool = False, batch_scheduling: bool = True) -> dict:
     """Total env steps/s of ``make_vector_env`` over the window (synchronous steps, or
     send/recv of one worker's envs at a time)."""
     batch = num_envs // num_workers if asynchronous else None
     venv = make_vector_env("setup1", num_envs, num_workers,
-                           options=VectorEnvOptions(pin_workers=pin, batch_size=batch))
+                           options=VectorEnvOptions(pin_workers=pin, batch_size=batch,
+                                                    batch_scheduling=batch_scheduling))
     pool = _action_pool(venv.single_action_space.n)
     rng = np.random.default_rng(0)
     venv.reset(seed=0)

@@ -6,7 +6,8 @@ queue thread, which renders it (lavapipe on CPUs) and wakes Python when the pict
 there. Pinned to one core, the hand-offs are plain context switches; spread over two,
 each one wakes a sleeping core first, which on virtual machines costs tens of
 microseconds per hand-off (measured: docs/performance.md). Worker processes of a vector
-env are therefore pinned one to a core (:mod:`pz_activetrack.vector_env`).
+env are therefore pinned one to a core (:mod:`pz_activetrack.vector_env`), and run under
+Linux's ``SCHED_BATCH`` policy (:func:`batch_scheduling`).
 """
 
 from __future__ import annotations
@@ -90,3 +91,31 @@ class CoreFollower:
                     os.sched_setaffinity(tid, set(usable_cores()))
                 except OSError:
                     continue
+
+
+def batch_scheduling(pid: int | None = None, batch: bool = True) -> bool:
+    """Put every thread of process ``pid`` (default: this one, the calling thread first, so
+    that the threads it starts from now on inherit it) under Linux's ``SCHED_BATCH`` policy,
+    or back under the default ``SCHED_OTHER`` with ``batch=False``. A ``SCHED_BATCH`` thread
+    that wakes up does not preempt the thread running on its core. A vector env's parent
+    writes each worker its actions in turn; a worker pinned to the parent's core took the
+    core as soon as its pipe was written, so the parent's next write, to the other worker,
+    waited for it (sending the actions took 0.6 ms a step instead of 0.2 on 2 cores:
+    ``python -m benchmarks.scheduling``, docs/performance.md).
+    Returns False where the policy does not exist (not Linux) or cannot be set."""
+    policy = getattr(os, "SCHED_BATCH" if batch else "SCHED_OTHER", None)
+    if policy is None or not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        if pid is None:
+            os.sched_setscheduler(0, policy, os.sched_param(0))  # 0: the calling thread
+            pid = os.getpid()
+        threads = os.listdir(f"/proc/{pid}/task")  # the threads started before (OpenBLAS's idle workers)
+    except OSError:
+        return False
+    for tid in threads:
+        try:
+            os.sched_setscheduler(int(tid), policy, os.sched_param(0))
+        except OSError:
+            continue  # the thread has exited meanwhile
+    return True

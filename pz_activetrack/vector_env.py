@@ -36,7 +36,8 @@ each key ``k`` with its mask ``_k``; the keys are the tracker's info
 :class:`pz_activetrack.vector.VectorTrackingEnv` (their renders overlap its Python
 work) and writes frames, rewards, end flags and infos straight into one block of shared
 memory (:mod:`pz_activetrack.shared_batch`); only the actions and a short reply cross
-its pipe. Workers are pinned one to a core by default (:mod:`pz_activetrack.affinity`).
+its pipe. Workers are pinned one to a core by default and run under ``SCHED_BATCH``, so
+that waking one does not stop the parent from waking the next (:mod:`pz_activetrack.affinity`).
 The defaults and their measurements: docs/performance.md.
 
 **Asynchronous mode** (EnvPool style), for learners that act on whichever envs are ready::
@@ -94,6 +95,10 @@ class VectorEnvOptions:
 
     pin_workers: bool = True
     """pin worker ``w`` (all its threads) to core ``w`` modulo the cores this process may use"""
+    batch_scheduling: bool = True
+    """run the workers under Linux's ``SCHED_BATCH`` policy, so that a worker woken by its
+    actions does not preempt the parent before it has sent the others theirs
+    (:func:`pz_activetrack.affinity.batch_scheduling`)"""
     batch_size: int | None = None
     """envs returned by :meth:`TrackingVectorEnv.recv` (None: all); a multiple of the envs per worker"""
     start_method: str = "spawn"
@@ -176,7 +181,8 @@ class TrackingVectorEnv(VectorEnv):
         try:
             for w, (start, stop) in enumerate(self._bounds):
                 spec = WorkerSpec(setup, env_kwargs, options.target, start, stop,
-                                  cores[w % len(cores)] if options.pin_workers else None, layout)
+                                  cores[w % len(cores)] if options.pin_workers else None,
+                                  options.batch_scheduling, layout)
                 parent_end, child_end = context.Pipe()
                 proc = context.Process(target=run_worker, args=(spec, self._block, child_end), daemon=True,
                                        name=f"pz_activetrack-worker-{w}")

@@ -23,7 +23,7 @@ import signal
 import traceback
 from dataclasses import dataclass
 
-from .affinity import pin_process
+from .affinity import batch_scheduling, pin_process
 from .exceptions import NoRenderingDeviceError
 from .rendering import get_renderer
 from .shared_batch import BatchLayout, BatchViews
@@ -45,6 +45,7 @@ class WorkerSpec:
     start: int
     stop: int
     core: int | None  # pin the worker to this core (None: let the scheduler place it)
+    batch_scheduling: bool  # run under SCHED_BATCH (affinity.batch_scheduling)
     layout: BatchLayout
 
 
@@ -54,6 +55,8 @@ def run_worker(spec: WorkerSpec, block, conn) -> None:
     os.environ.setdefault(*OMP_WAIT_POLICY)
     if spec.core is not None:
         pin_process(spec.core)  # before the renderer exists, so that its thread inherits the core
+    if spec.batch_scheduling:
+        batch_scheduling()  # before the renderer exists, so that its thread inherits the policy
     try:
         views = spec.layout.views(block).rows(spec.start, spec.stop)
         count = spec.stop - spec.start

@@ -8,6 +8,7 @@ import os
 import pytest
 
 from benchmarks.bench import known_part, main, split_part
+from benchmarks.scheduling import main as scheduling_main
 from benchmarks.threads import main as threads_main
 from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 
@@ -69,3 +70,15 @@ def test_suffixes_name_the_setting_their_part_runs_with():
     assert split_part("vector-8x2-nopin") == ("vector-8x2-nopin", {})  # its own part, not a suffix
     assert known_part("level-crowd_test-pin") and known_part("vector-8x2-nopin")
     assert not known_part("minimal-pinned")
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux only")
+def test_scheduling_benchmark_times_both_policies_on_one_vector_env(tmp_path):
+    out = tmp_path / "scheduling.json"
+    assert scheduling_main(["--num-envs", "2", "--block", "10", "--blocks", "2", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["num_workers"] == 2 and set(data["env_steps_per_s"]) == {"other", "batch"}
+    assert all(rate > 50 for rate in data["env_steps_per_s"].values())
+    assert all(0 < ms < 50 for ms in data["step_async_ms_per_step"].values())
+    rates = data["env_steps_per_s"]
+    assert data["batch_over_other"] == pytest.approx(rates["batch"] / rates["other"], abs=1e-3)

@@ -225,3 +225,29 @@ def test_workers_do_not_import_the_scripts_main_module(tmp_path):
                           env={**os.environ, "PYTHONPATH": str(root)})
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip().splitlines()[-1] == "0"  # no worker mapped libtorch
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux only")
+def test_workers_run_under_batch_scheduling_unless_told_not_to(closing):
+    """Every thread of a worker, the renderer's included, is SCHED_BATCH by default (a woken
+    worker does not preempt the parent), and keeps the default policy when asked."""
+    def policies(options: VectorEnvOptions) -> dict[str, set[int]]:
+        venv = closing(make_vector_env("setup1", 2, 2, max_cycles=5, options=options))
+        venv.reset(seed=0)
+        venv.step(np.zeros(2, np.int64))  # the renderer's threads exist by now
+        found: dict[str, set[int]] = {}
+        for pid in venv.worker_pids:
+            for tid in os.listdir(f"/proc/{pid}/task"):
+                name = "main" if int(tid) == pid else Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip()
+                found.setdefault(name, set()).add(os.sched_getscheduler(int(tid)))
+        venv.close()
+        assert len(venv.worker_pids) == 2 and len(found) >= 2  # the main thread and the renderer's
+        return found
+
+    batch = policies(VectorEnvOptions())
+    assert set().union(*batch.values()) == {os.SCHED_BATCH}, batch
+    default = policies(VectorEnvOptions(batch_scheduling=False))
+    # Mesa runs its shader-cache thread at the lowest priority by itself; the others keep the default
+    assert default.pop("main") == {os.SCHED_OTHER}
+    assert {name: p for name, p in default.items() if "disk" not in name} == {"python": {os.SCHED_OTHER}}, default
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the parent's own policy is left alone
