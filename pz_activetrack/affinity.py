@@ -98,10 +98,10 @@ def batch_scheduling(pid: int | None = None, batch: bool = True) -> bool:
     that the threads it starts from now on inherit it) under Linux's ``SCHED_BATCH`` policy,
     or back under the default ``SCHED_OTHER`` with ``batch=False``. A ``SCHED_BATCH`` thread
     that wakes up does not preempt the thread running on its core. A vector env's parent
-    writes each worker its actions in turn; a worker pinned to the parent's core took the
-    core as soon as its pipe was written, so the parent's next write, to the other worker,
-    waited for it (sending the actions took 0.6 ms a step instead of 0.2 on 2 cores:
-    ``python -m benchmarks.scheduling``, docs/performance.md).
+    writes each worker its actions in turn; under the default policy a worker pinned to the
+    parent's core takes the core as soon as its pipe is written, and the parent's write to
+    the next worker waits for it (sending the actions: 0.6 ms a step against 0.2 on 2
+    cores, ``python -m benchmarks.scheduling``, docs/performance.md).
     Returns False where the policy does not exist (not Linux) or cannot be set."""
     policy = getattr(os, "SCHED_BATCH" if batch else "SCHED_OTHER", None)
     if policy is None or not hasattr(os, "sched_setscheduler"):
