@@ -69,7 +69,9 @@ def measure(args: SchedulingCommand) -> int:
         for block in range(args.blocks):
             policy = POLICIES[block % 2]
             for pid in envs.worker_pids:
-                batch_scheduling(pid, batch=policy == "batch")
+                if not batch_scheduling(pid, batch=policy == "batch"):  # else both rows would be one policy
+                    raise ConfigError(f"could not set the scheduling policy of worker {pid} (its threads are "
+                                      "not listed in /proc, or the system refuses)")
             for _ in range(20):
                 envs.step(rng.integers(n_actions, size=args.num_envs))
             start = time.perf_counter()

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import ctypes
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 _sched_getcpu = getattr(ctypes.CDLL(None), "sched_getcpu", None)  # glibc and musl; absent on macOS
 
@@ -32,16 +32,23 @@ def pin_process(core: int, pid: int | None = None) -> bool:
     inherit the core. Returns False where that is not possible (not Linux, process gone)."""
     if not hasattr(os, "sched_setaffinity"):
         return False
+    return _for_each_thread(pid, lambda tid: os.sched_setaffinity(tid, {core}))
+
+
+def _for_each_thread(pid: int | None, apply: Callable[[int], None]) -> bool:
+    """``apply(thread id)`` to every thread of process ``pid``; for this process (None) to the
+    calling thread first (as id 0), so that the threads it starts from then on inherit the
+    setting. False when the process's threads cannot be listed or the calling thread refuses."""
     try:
         if pid is None:
-            os.sched_setaffinity(0, {core})  # 0: the calling thread
+            apply(0)  # 0: the calling thread
             pid = os.getpid()
         threads = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return False
     for tid in threads:
         try:
-            os.sched_setaffinity(int(tid), {core})
+            apply(int(tid))
         except OSError:
             continue  # the thread has exited meanwhile
     return True
@@ -106,16 +113,4 @@ def batch_scheduling(pid: int | None = None, batch: bool = True) -> bool:
     policy = getattr(os, "SCHED_BATCH" if batch else "SCHED_OTHER", None)
     if policy is None or not hasattr(os, "sched_setscheduler"):
         return False
-    try:
-        if pid is None:
-            os.sched_setscheduler(0, policy, os.sched_param(0))  # 0: the calling thread
-            pid = os.getpid()
-        threads = os.listdir(f"/proc/{pid}/task")  # the threads started before (OpenBLAS's idle workers)
-    except OSError:
-        return False
-    for tid in threads:
-        try:
-            os.sched_setscheduler(int(tid), policy, os.sched_param(0))
-        except OSError:
-            continue  # the thread has exited meanwhile
-    return True
+    return _for_each_thread(pid, lambda tid: os.sched_setscheduler(tid, policy, os.sched_param(0)))
