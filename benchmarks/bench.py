@@ -43,7 +43,9 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
   thread's core, :func:`pz_activetrack.rendering.follow_render_threads`); ``-pin``:
   ``PZ_ACTIVETRACK_RENDER_AFFINITY=pin`` (every thread of the part's process on one core,
   :func:`pz_activetrack.rendering.pin_to_one_core`; ``independent-N-pin``: process ``i`` on
-  core ``i``);
+  core ``i``); ``-awake``: ``PZ_ACTIVETRACK_KEEP_CORES_AWAKE=1`` (helper processes keep the
+  cores from going idle while the part's envs step, :mod:`pz_activetrack.awake`; a vector
+  env's workers inherit it), ``-noawake``: ``=0`` (none; the default);
 
 and each part's peak resident memory (MB, its process and its workers). ``--repeat R``
 runs the list R times, interleaved (absolute rates drift on shared machines: compare
@@ -70,6 +72,7 @@ import numpy as np
 import pz_activetrack
 from pz_activetrack import setups
 from pz_activetrack.atomic import write_json_atomic
+from pz_activetrack.awake import KEEP_AWAKE_ENV, guest_halt_poll_ns
 from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
 from pz_activetrack.config import EnvConfig
 from pz_activetrack.controllers import PrivilegedTracker
@@ -102,6 +105,8 @@ SUFFIX_ENV = {
     "-ompactive": ("OMP_WAIT_POLICY", "ACTIVE"),  # torch's threads spin (train sets PASSIVE)
     "-follow": (RENDER_AFFINITY_ENV, "follow"),  # the renderer's threads follow (rendering.py)
     "-pin": (RENDER_AFFINITY_ENV, "pin"),  # the whole process on one core (rendering.pin_to_one_core)
+    "-awake": (KEEP_AWAKE_ENV, "1"),  # helpers keep the cores awake while envs step (pz_activetrack.awake)
+    "-noawake": (KEEP_AWAKE_ENV, "0"),  # no helpers (the default, also when the caller's environment sets 1)
 }
 
 
@@ -375,8 +380,10 @@ def to_markdown(rows: list[dict], device: str) -> str:
     floor = next((r["floor_steps_per_s"] for r in rows if r["part"] == "minimal" and "error" not in r), None)
     reference = next((r["part"] for r in rows if r["part"].startswith("independent-") and "error" not in r), None)
     threads = os.environ.get("LP_NUM_THREADS", "0 (pz_activetrack default)")
+    halt_poll = guest_halt_poll_ns()
+    polling = "" if halt_poll is None else f", guest halt polling {halt_poll} ns"
     lines = [f"Machine: {platform.machine()}, {_cores()} cores, Python {platform.python_version()}, "
-             f"Vulkan device: {device}, LP_NUM_THREADS={threads}",
+             f"Vulkan device: {device}, LP_NUM_THREADS={threads}{polling}",
              "",
              f"| part | steps/s | / floor (minimal) | / {reference or 'independent'} (same round) "
              "| floor steps/s (same process) | reset (ms) | peak RSS (MB) | PPO update + rollout (s per 1000 steps) |",
@@ -404,7 +411,7 @@ class BenchCommand(OutputOptions):
 
     parts: tuple[str, ...] = PARTS
     """what to measure (default: all): the names listed in the module docstring, any numbers in the
-    patterns (e.g. independent-4, vector-16x2, train-workers-8), suffixes -ompactive / -follow / -pin"""
+    patterns (e.g. independent-4, vector-16x2, train-workers-8), suffixes -ompactive / -follow / -pin / -awake"""
     steps: int = 5000
     """timed env steps per part"""
     warmup: int = 300

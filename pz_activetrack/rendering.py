@@ -28,6 +28,7 @@ import warnings
 
 import sapien
 
+from . import awake
 from .affinity import CoreFollower, current_core, pin_process, thread_ids, usable_cores
 from .exceptions import NoRenderingDeviceError
 
@@ -71,6 +72,8 @@ def get_renderer():
             except RuntimeError as exc:
                 raise NoRenderingDeviceError(str(exc)) from exc
             _start_following(thread_ids() - before)
+            if awake.requested():  # after any pinning: the helpers go to the cores left to this process
+                awake.start(usable_cores())
         # Read colour back as 8-bit RGBA: 4x fewer bytes than float32 and no conversion.
         # This is a process-wide SAPIEN setting.
         sapien.render.set_picture_format(COLOR_PICTURE, "r8g8b8a8unorm")

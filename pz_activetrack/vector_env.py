@@ -76,7 +76,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import rendering, setups
+from . import awake, rendering, setups
 from .affinity import usable_cores
 from .exceptions import ConfigError, EpisodeStateError
 from .shared_batch import BatchLayout, info_dtypes
@@ -103,6 +103,9 @@ class VectorEnvOptions:
     """envs returned by :meth:`TrackingVectorEnv.recv` (None: all); a multiple of the envs per worker"""
     start_method: str = "spawn"
     """multiprocessing start method; "fork" only while this process has no renderer"""
+    keep_cores_awake: bool | None = None
+    """helpers keep each worker's core from going idle while it steps (:mod:`pz_activetrack.awake`);
+    None: as ``PZ_ACTIVETRACK_KEEP_CORES_AWAKE`` says (off when unset)"""
     copy_observations: bool = True
     """return observations as a copy; False: a view of shared memory that the next step overwrites"""
     target: str | None = None
@@ -173,6 +176,8 @@ class TrackingVectorEnv(VectorEnv):
         self._views = layout.views(self._block)
         self._info_keys = [key for key, _ in layout.info_fields]
         cores = usable_cores()
+        keep_awake = awake.requested() if options.keep_cores_awake is None else options.keep_cores_awake
+        self.keeps_cores_awake = keep_awake
         self._conns, self._procs = [], []
         self._busy: set[int] = set()  # workers stepping
         self._ready: list[int] = []  # workers whose results recv() has not returned, in arrival order
@@ -182,7 +187,7 @@ class TrackingVectorEnv(VectorEnv):
             for w, (start, stop) in enumerate(self._bounds):
                 spec = WorkerSpec(setup, env_kwargs, options.target, start, stop,
                                   cores[w % len(cores)] if options.pin_workers else None,
-                                  options.batch_scheduling, layout)
+                                  options.batch_scheduling, keep_awake, layout)
                 parent_end, child_end = context.Pipe()
                 proc = context.Process(target=run_worker, args=(spec, self._block, child_end), daemon=True,
                                        name=f"pz_activetrack-worker-{w}")

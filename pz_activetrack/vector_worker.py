@@ -24,6 +24,7 @@ import traceback
 from dataclasses import dataclass
 
 from .affinity import batch_scheduling, pin_process
+from .awake import KEEP_AWAKE_ENV
 from .exceptions import NoRenderingDeviceError
 from .rendering import get_renderer
 from .shared_batch import BatchLayout, BatchViews
@@ -46,6 +47,7 @@ class WorkerSpec:
     stop: int
     core: int | None  # pin the worker to this core (None: let the scheduler place it)
     batch_scheduling: bool  # run under SCHED_BATCH (affinity.batch_scheduling)
+    keep_cores_awake: bool  # helpers keep the worker's core awake while it steps (pz_activetrack.awake)
     layout: BatchLayout
 
 
@@ -57,6 +59,8 @@ def run_worker(spec: WorkerSpec, block, conn) -> None:
         pin_process(spec.core)  # before the renderer exists, so that its thread inherits the core
     if spec.batch_scheduling:
         batch_scheduling()  # before the renderer exists, so that its thread inherits the policy
+    # the renderer starts the helpers, on the cores left to this process (its own when pinned)
+    os.environ[KEEP_AWAKE_ENV] = "1" if spec.keep_cores_awake else "0"
     try:
         views = spec.layout.views(block).rows(spec.start, spec.stop)
         count = spec.stop - spec.start

@@ -25,6 +25,7 @@ import numpy as np
 import sapien
 from sapien import render
 
+from . import awake
 from .config import EnvConfig, ObstacleSpec
 from .epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
 from .mask_shader import MASK_PROPERTY, mask_shader_dir, picture_name, read_rgba
@@ -414,6 +415,7 @@ class TrackingWorld:
         between, and this method draws the frames' pixel noise (randomised levels) before it
         returns, so that all of it runs while the renderer's thread draws."""
         follow_render_threads()
+        awake.touch()
         self.scene.update_render()
         for camera in self.cameras.values():
             camera.take_picture()

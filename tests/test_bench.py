@@ -7,9 +7,12 @@ import os
 
 import pytest
 
+from benchmarks.awake import main as awake_main
 from benchmarks.bench import known_part, main, split_part
 from benchmarks.scheduling import main as scheduling_main
 from benchmarks.threads import main as threads_main
+from pz_activetrack import awake
+from pz_activetrack.awake import KEEP_AWAKE_ENV
 from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 
 
@@ -67,9 +70,26 @@ def test_thread_profile_splits_the_step_between_python_and_the_renderer(tmp_path
 def test_suffixes_name_the_setting_their_part_runs_with():
     assert split_part("independent-2-pin") == ("independent-2", {RENDER_AFFINITY_ENV: "pin"})
     assert split_part("minimal-follow") == ("minimal", {RENDER_AFFINITY_ENV: "follow"})
+    assert split_part("vector-8x2-awake") == ("vector-8x2", {KEEP_AWAKE_ENV: "1"})
     assert split_part("vector-8x2-nopin") == ("vector-8x2-nopin", {})  # its own part, not a suffix
     assert known_part("level-crowd_test-pin") and known_part("vector-8x2-nopin")
     assert not known_part("minimal-pinned")
+
+
+@pytest.mark.skipif(not hasattr(os, "memfd_create"), reason="Linux only")
+def test_awake_benchmark_compares_the_settings_in_one_process_and_against_independent_ones(tmp_path):
+    out = tmp_path / "awake.json"
+    assert awake_main(["--setups", "setup1", "--block", "20", "--blocks", "2", "--num-envs", "2", "--window", "0.5",
+                       "--rounds", "1", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    rates = data["one_process"]["setup1"]["env_steps_per_s"]
+    assert set(rates) == {"plain", "awake"} and all(rate > 50 for rate in rates.values())
+    assert data["one_process"]["setup1"]["over_plain"]["awake"] == pytest.approx(rates["awake"] / rates["plain"],
+                                                                                abs=1e-3)
+    vector = data["vector"]
+    assert vector["independent_env_steps_per_s"] > 50 and len(vector["independent_windows"]) == 1
+    assert all(rate > 50 for rate in vector["vector_env_steps_per_s"].values())
+    assert not awake.requested() and awake._waker is None  # nothing left running or set
 
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="Linux only")

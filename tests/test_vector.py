@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from pz_activetrack import setups
+from pz_activetrack import awake, setups
 from pz_activetrack.exceptions import ConfigError, EpisodeStateError, InvalidActionError
 from pz_activetrack.gym_tracker import TrackerEnv
 from pz_activetrack.vector import VectorTrackingEnv
@@ -251,3 +251,41 @@ def test_workers_run_under_batch_scheduling_unless_told_not_to(closing):
     assert default.pop("main") == {os.SCHED_OTHER}
     assert {name: p for name, p in default.items() if "disk" not in name} == {"python": {os.SCHED_OTHER}}, default
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # the parent's own policy is left alone
+
+
+def _helpers_of(pid: int) -> list[int]:
+    """Child processes of ``pid`` named like pz_activetrack.awake's helpers."""
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    return [int(c) for c in children
+            if Path(f"/proc/{c}/comm").exists() and Path(f"/proc/{c}/comm").read_text().strip() == "pz-awake"]
+
+
+@pytest.mark.skipif(not hasattr(os, "memfd_create") or not hasattr(os, "SCHED_IDLE"), reason="Linux only")
+def test_workers_keep_their_cores_awake_only_when_asked(closing, monkeypatch):
+    """One helper per worker, on the worker's core, when asked by the option or by the
+    environment variable; none by default or when told not to."""
+    monkeypatch.delenv(awake.KEEP_AWAKE_ENV, raising=False)
+
+    def helpers(options: VectorEnvOptions) -> tuple[bool, dict[int, list[int]]]:
+        venv = closing(make_vector_env("setup1", 2, 2, max_cycles=5, options=options))
+        venv.reset(seed=0)
+        venv.step(np.zeros(2, np.int64))
+        found = {pid: _helpers_of(pid) for pid in venv.worker_pids}
+        for pid, (helper, *_) in ((p, h) for p, h in found.items() if h):
+            assert os.sched_getaffinity(helper) == os.sched_getaffinity(pid)  # the worker's own core
+            assert os.sched_getscheduler(helper) == os.SCHED_IDLE
+        on = venv.keeps_cores_awake
+        venv.close()
+        return on, found
+
+    on, found = helpers(VectorEnvOptions(keep_cores_awake=True))
+    assert on and all(len(h) == 1 for h in found.values()), found
+    on, found = helpers(VectorEnvOptions(keep_cores_awake=False))
+    assert not on and not any(found.values()), found
+    on, found = helpers(VectorEnvOptions())
+    assert not on and not any(found.values()), found
+    monkeypatch.setenv(awake.KEEP_AWAKE_ENV, "1")
+    on, found = helpers(VectorEnvOptions())
+    assert on and all(len(h) == 1 for h in found.values()), found
+    on, found = helpers(VectorEnvOptions(keep_cores_awake=False))  # the option wins
+    assert not on and not any(found.values()), found
