@@ -8,9 +8,9 @@ machine and its drift falls on both alike:
   process's helpers running (:func:`pz_activetrack.awake.start`) or stopped, ``--blocks``
   times;
 * **vector env against independent processes**: ``make_vector_env("setup1", --num-envs)``
-  built twice, once with ``PZ_ACTIVETRACK_KEEP_CORES_AWAKE=1`` for its workers and once
-  without, and one plain env process per core stepping setup 1 on its own (the reference
-  of ``python -m benchmarks.bench``'s ``independent-N``); ``--rounds`` rounds of one
+  built twice, with ``VectorEnvOptions(keep_cores_awake=True)`` and without, and one plain
+  env process per core stepping setup 1 on its own (the reference of
+  ``python -m benchmarks.bench``'s ``independent-N``); ``--rounds`` rounds of one
   ``--window``-second window each, in rotating order.
 
 With ``--halt-poll-ns N`` (root, on a KVM guest with Linux's ``cpuidle-haltpoll`` driver)
@@ -41,7 +41,7 @@ from pz_activetrack.affinity import usable_cores
 from pz_activetrack.atomic import write_json_atomic
 from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, run_main
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.vector_env import make_vector_env
+from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
 from pz_activetrack.world import TRACKER
 
 PROG = "python -m benchmarks.awake"
@@ -103,19 +103,21 @@ def measure(args: AwakeCommand) -> int:
               "date": time.strftime("%Y-%m-%d")}
     try:
         if args.setups:
-            result["one_process"] = _one_process(args)
+            result["one_process"] = _one_process(args, own)
         if args.num_envs:
-            result["vector"] = _vector(args)
+            result["vector"] = _vector(args, own)
     finally:
-        if args.halt_poll_ns is not None:
-            _set_halt_poll(own)
+        _set_machine("plain", args, own)
     write_json_atomic(args.out, result)
     info(result)
     return 0
 
 
-def _set_halt_poll(ns: int) -> None:
-    awake.HALT_POLL_PATH.write_text(str(ns))
+def _set_machine(setting: str, args: AwakeCommand, own: int | None) -> None:
+    """The kernel's guest halt polling for ``setting`` (only with --halt-poll-ns): the value
+    tried for "haltpoll", the machine's own (``own``) for every other setting."""
+    if args.halt_poll_ns is not None:
+        awake.HALT_POLL_PATH.write_text(str(args.halt_poll_ns if setting == "haltpoll" else own))
 
 
 def _apply(setting: str, args: AwakeCommand, own: int | None) -> None:
@@ -124,11 +126,10 @@ def _apply(setting: str, args: AwakeCommand, own: int | None) -> None:
         awake.start(usable_cores())
     else:
         awake.stop()
-    if args.halt_poll_ns is not None:
-        _set_halt_poll(args.halt_poll_ns if setting == "haltpoll" else own)
+    _set_machine(setting, args, own)
 
 
-def _one_process(args: AwakeCommand) -> dict:
+def _one_process(args: AwakeCommand, own: int | None) -> dict:
     runs = {}
     for name in args.setups:
         env = setups.make_env(name)
@@ -138,7 +139,6 @@ def _one_process(args: AwakeCommand) -> dict:
         run = functools.partial(_step_randomly, env, space)
         run(300)  # shaders, caches
         settings = args.settings
-        own = awake.guest_halt_poll_ns()
         spent = dict.fromkeys(settings, 0.0)
         try:
             for block in range(args.blocks * len(settings) // 2):
@@ -194,7 +194,7 @@ def _rate(marks: list, start: float, stop: float) -> float:
     return (inside[-1][1] - inside[0][1]) / (inside[-1][0] - inside[0][0])
 
 
-def _vector(args: AwakeCommand) -> dict:
+def _vector(args: AwakeCommand, own: int | None) -> dict:
     context = mp.get_context("spawn")
     go, stop, queue = context.Event(), context.Event(), context.Queue()
     cores = len(usable_cores())
@@ -204,9 +204,8 @@ def _vector(args: AwakeCommand) -> dict:
     envs = {}
     try:
         for setting in SETTINGS:
-            os.environ[awake.KEEP_AWAKE_ENV] = "1" if setting == "awake" else "0"  # the workers inherit it
-            envs[setting] = make_vector_env("setup1", args.num_envs)
-        os.environ.pop(awake.KEEP_AWAKE_ENV)
+            envs[setting] = make_vector_env("setup1", args.num_envs,
+                                            options=VectorEnvOptions(keep_cores_awake=setting == "awake"))
         rng = np.random.default_rng(0)
         n_actions = int(envs["plain"].single_action_space.n)
         for vec in envs.values():
@@ -215,13 +214,12 @@ def _vector(args: AwakeCommand) -> dict:
                 vec.step(rng.integers(n_actions, size=args.num_envs))
         for _ in procs:
             queue.get()  # each reference process is warm
-        settings, own = args.settings, awake.guest_halt_poll_ns()
+        settings = args.settings
         windows, spent = [], {s: [0.0, 0] for s in settings}
         kinds = ("independent", *settings)
         for r in range(args.rounds):
             for kind in kinds[r % len(kinds):] + kinds[:r % len(kinds)]:
-                if args.halt_poll_ns is not None:
-                    _set_halt_poll(args.halt_poll_ns if kind == "haltpoll" else own)
+                _set_machine(kind, args, own)
                 if kind == "independent":
                     go.set()
                     time.sleep(0.3)
@@ -241,7 +239,6 @@ def _vector(args: AwakeCommand) -> dict:
                 spent[kind][0] += time.perf_counter() - start
                 spent[kind][1] += steps
     finally:
-        os.environ.pop(awake.KEEP_AWAKE_ENV, None)
         stop.set()
         go.set()
         for vec in envs.values():

@@ -131,7 +131,6 @@ class CoreWaker:
 
 
 _waker: CoreWaker | None = None
-_stop_at_exit = False
 
 
 def requested() -> bool:
@@ -145,12 +144,9 @@ def requested() -> bool:
 
 def start(cores: Iterable[int]) -> CoreWaker:
     """Start this process's helpers on ``cores`` (once: a second call returns the first's)."""
-    global _waker, _stop_at_exit
+    global _waker
     if _waker is None:
         _waker = CoreWaker(cores)
-        if not _stop_at_exit:
-            atexit.register(stop)
-            _stop_at_exit = True
     return _waker
 
 
@@ -160,8 +156,9 @@ def touch() -> None:
         _waker.touch()
 
 
+@atexit.register
 def stop() -> None:
-    """End this process's helpers, if any."""
+    """End this process's helpers, if any (also run at exit)."""
     global _waker
     if _waker is not None:
         _waker.stop()
