@@ -28,7 +28,10 @@ How the mask travels, per base shader:
   The derived shader writes the final pixel in the G-buffer pass itself, packed into one
   ``uint`` (``packUnorm4x8``: the same rounding to 8 bits as a ``unorm`` attachment),
   with the mask level as the alpha, and has no composite pass and no position /
-  segmentation output. On lavapipe every pass has a fixed cost per frame that a 64 x 64
+  segmentation output. It also leaves out the image-based lighting (two environment
+  cube-map lookups per fragment): no scene here sets an environment map, so SAPIEN
+  binds a black one and those terms add exactly zero, while on lavapipe they are a
+  sixth of a 64 x 64 frame's time (docs/performance.md, "Image-based lighting"). On lavapipe every pass has a fixed cost per frame that a 64 x 64
   frame does not amortise; without this one every env part of the benchmark ran faster,
   by 3-42 % in paired runs (docs/performance.md, "The one-pass camera shader"). Float
   outputs of that pass are alpha-blended by SAPIEN, which is why the mask cannot ride
@@ -65,6 +68,16 @@ _OBJECT_BUFFER_MASKED = f"  float transparency;\n  int shadeFlat;\n  int {MASK_P
 _MASK_VALUE = f"float(objectDataBuffer.{MASK_PROPERTY}) / 16.0"  # the level as a [0, 1] channel
 _MASK_OUTPUT = f"  outTargetMask = vec4(vec3({_MASK_VALUE}), 1.0);"
 
+# The "minimal" G-buffer pass's image-based lighting: two lookups in the scene's environment
+# cube map (and one in a BRDF table) per fragment. No scene of this package sets an
+# environment map, so the map is SAPIEN's black default and the two terms add exactly 0.
+_IMAGE_BASED_LIGHTING = (
+    "  color += diffuseIBL(diffuseAlbedo, wnormal);\n"
+    "  color += specularIBL(fresnel, roughness,\n"
+    "                       wnormal,\n"
+    "                       mat3(cameraBuffer.viewMatrixInverse) * camDir);\n"
+)
+
 # Per base shader: (file, line(s) in SAPIEN's shader, replacement); see the module
 # docstring for what each derived shader draws. The background stays cleared to 0.
 EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
@@ -80,6 +93,7 @@ EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
          "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
          f"  out{PACKED_PICTURE} = packUnorm4x8(vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)),\n"
          f"                                    {_MASK_VALUE}));"),
+        ("gbuffer.frag", _IMAGE_BASED_LIGHTING, ""),
         ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
     ),
     "default": (

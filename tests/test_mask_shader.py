@@ -58,6 +58,9 @@ def test_every_edit_finds_its_line_in_the_installed_sapien(base):
         assert f"out{mask_shader.PACKED_PICTURE} = packUnorm4x8(" in sources["gbuffer.frag"]
         assert "outColorRaw" not in sources["gbuffer.frag"] and "outPositionSegmentation" not in sources["gbuffer.frag"]
         assert not set(mask_shader.DROPPED["minimal"]) & set(sources)
+        # no environment map is set: the image-based lighting that would sample it is gone
+        assert "color += diffuseIBL" not in sources["gbuffer.frag"]
+        assert "color += specularIBL" not in sources["gbuffer.frag"]
     else:
         assert "samplerTargetMask" in sources["composite0.frag"] and "outTargetMask =" in sources["gbuffer.frag"]
     block = sources["gbuffer.vert" if base == "minimal" else "object_set.glsl"]
