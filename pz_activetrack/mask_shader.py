@@ -28,15 +28,16 @@ How the mask travels, per base shader:
   The derived shader writes the final pixel in the G-buffer pass itself, packed into one
   ``uint`` (``packUnorm4x8``: the same rounding to 8 bits as a ``unorm`` attachment),
   with the mask level as the alpha, and has no composite pass and no position /
-  segmentation output. It also leaves out the image-based lighting (two environment
-  cube-map lookups per fragment): no scene here sets an environment map, so SAPIEN
-  binds a black one and those terms add exactly zero, while on lavapipe they are a
-  sixth of a 64 x 64 frame's time (docs/performance.md, "Image-based lighting"). On lavapipe every pass has a fixed cost per frame that a 64 x 64
+  segmentation output. On lavapipe every pass has a fixed cost per frame that a 64 x 64
   frame does not amortise; without this one every env part of the benchmark ran faster,
   by 3-42 % in paired runs (docs/performance.md, "The one-pass camera shader"). Float
   outputs of that pass are alpha-blended by SAPIEN, which is why the mask cannot ride
   in a float colour's alpha there; the packed ``uint`` is not blended. The scenes have
-  no translucent materials, so nothing else changes.
+  no translucent materials, so nothing else changes. The pass also leaves out the
+  image-based lighting (two environment cube-map lookups per fragment): no scene here
+  sets an environment map, so SAPIEN binds a black one and those terms add exactly
+  zero, while on lavapipe they are about a sixth of a 64 x 64 frame's time
+  (docs/performance.md, "Image-based lighting").
 * ``default``: its deferred lighting pass stays; the G-buffer pass gets one more output,
   ``TargetMask`` (a ``targetMask`` field added to the per-object uniform block, which
   SAPIEN fills from ``RenderBodyComponent.set_property``), and the composite pass

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import sapien
 from sapien import render
@@ -613,6 +614,9 @@ def _rgb_uint8(picture: np.ndarray) -> np.ndarray:
     """RGB uint8 from a colour picture (uint8 as set by :mod:`.rendering` or read by
     :func:`.mask_shader.read_rgba`, or float)."""
     if picture.dtype == np.uint8:
+        if picture.ndim == 3 and picture.shape[2] == 4 and picture.flags.c_contiguous:
+            # the same bytes as copying picture[..., :3], in ~1.5 us against ~20 us a 64 x 64 frame
+            return cv2.cvtColor(picture, cv2.COLOR_RGBA2RGB)
         return np.ascontiguousarray(picture[..., :3])
     return (np.clip(picture[..., :3], 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 

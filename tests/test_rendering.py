@@ -14,6 +14,7 @@ from PIL import Image
 
 import pz_activetrack
 from pz_activetrack import rendering
+from pz_activetrack import world as world_module
 from pz_activetrack.epuck import TARGET_COLOR
 
 
@@ -70,6 +71,15 @@ def test_rgb_array_overview_frame(artifacts, closing):
     assert np.array_equal(frame[2:2 + 64 * scale:scale, 2:2 + 64 * scale:scale], view)
     # the top-down part shows the red target
     assert red_mask(frame[150:, 150:]).sum() + red_mask(frame[:, 150:]).sum() > 50
+
+
+def test_rgb_of_a_picture_is_its_first_three_channels():
+    picture = np.random.default_rng(0).integers(0, 256, (64, 48, 4), dtype=np.uint8)
+    mirrored = picture[:, ::-1]  # not contiguous
+    for source, expected in ((picture, picture), (mirrored, mirrored), (picture.astype(np.float32) / 255.0, picture)):
+        rgb = world_module._rgb_uint8(source)
+        assert rgb.dtype == np.uint8 and rgb.shape == (64, 48, 3) and rgb.flags.c_contiguous
+        assert np.array_equal(rgb, expected[..., :3])
 
 
 def test_target_colour_is_distinct():
