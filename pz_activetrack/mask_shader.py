@@ -72,7 +72,7 @@ _MASK_OUTPUT = f"  outTargetMask = vec4(vec3({_MASK_VALUE}), 1.0);"
 # The "minimal" G-buffer pass's image-based lighting: two lookups in the scene's environment
 # cube map (and one in a BRDF table) per fragment. No scene of this package sets an
 # environment map, so the map is SAPIEN's black default and the two terms add exactly 0.
-_IMAGE_BASED_LIGHTING = (
+IMAGE_BASED_LIGHTING = (
     "  color += diffuseIBL(diffuseAlbedo, wnormal);\n"
     "  color += specularIBL(fresnel, roughness,\n"
     "                       wnormal,\n"
@@ -94,7 +94,7 @@ EDITS: dict[str, tuple[tuple[str, str, str], ...]] = {
          "  outPositionSegmentation = ivec4(ivec3(inPosition * 1000), inSegmentation[1]);",
          f"  out{PACKED_PICTURE} = packUnorm4x8(vec4(clamp(pow(color, vec3(1/2.2)), vec3(0), vec3(1)),\n"
          f"                                    {_MASK_VALUE}));"),
-        ("gbuffer.frag", _IMAGE_BASED_LIGHTING, ""),
+        ("gbuffer.frag", IMAGE_BASED_LIGHTING, ""),
         ("shadow.vert", _OBJECT_BUFFER, _OBJECT_BUFFER_MASKED),
     ),
     "default": (
@@ -152,12 +152,14 @@ def cache_root() -> Path:
     return Path(base) / "pz_activetrack"
 
 
-def derive_sources(base_dir: Path, base: str = "minimal") -> dict[str, str] | None:
+def derive_sources(base_dir: Path, base: str = "minimal",
+                   edits: tuple[tuple[str, str, str], ...] | None = None) -> dict[str, str] | None:
     """The edited files ({name: text}) of SAPIEN's shader ``base`` in ``base_dir``, or
-    None if an edit's anchor is missing."""
+    None if an edit's anchor is missing. ``edits``: another list than ``EDITS[base]``
+    (a benchmark's variant, e.g. ``benchmarks.lighting``)."""
     sources = {p.name: p.read_text() for p in sorted(base_dir.iterdir())
                if p.is_file() and p.name not in DROPPED[base]}
-    for name, old, new in EDITS[base]:
+    for name, old, new in EDITS[base] if edits is None else edits:
         text = sources.get(name)
         if text is None or text.count(old) != 1:
             return None
@@ -177,19 +179,27 @@ def mask_shader_dir(base: str = "minimal") -> Path | None:
     if sources is None:
         return _fall_back(key, f"the installed SAPIEN's {base} shader differs from the one the target-mask "
                                "shader is derived from")
+    try:
+        _cached[key] = write_shader(base, sources)
+    except OSError as exc:
+        return _fall_back(key, f"cannot write the target-mask shader to {cache_root() / 'shaders'} ({exc}); "
+                               "set PZ_ACTIVETRACK_CACHE to a writable folder")
+    return _cached[key]
+
+
+def write_shader(base: str, sources: dict[str, str]) -> Path:
+    """The shader folder holding ``sources`` (from :func:`derive_sources`) in the cache, named
+    by a digest of them and of SAPIEN's ``common`` includes, written once; raises OSError
+    when the cache cannot be written."""
+    root = sapien_shader_root()
     digest = hashlib.sha256()
     for name in sorted(sources):
         digest.update(name.encode() + b"\0" + sources[name].encode() + b"\0")
     for path in sorted((root / "common").iterdir()):
         digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     home = cache_root() / "shaders" / f"{base}-{digest.hexdigest()[:16]}"
-    try:
-        _write_once(home, sources, root / "common")
-    except OSError as exc:
-        return _fall_back(key, f"cannot write the target-mask shader to {home} ({exc}); set PZ_ACTIVETRACK_CACHE "
-                               "to a writable folder")
-    _cached[key] = home / SHADER_NAME
-    return _cached[key]
+    _write_once(home, sources, root / "common")
+    return home / SHADER_NAME
 
 
 def _fall_back(key: str, why: str) -> None:

@@ -7,11 +7,12 @@ import os
 
 import pytest
 
+from benchmarks import lighting
 from benchmarks.awake import main as awake_main
 from benchmarks.bench import known_part, main, split_part
 from benchmarks.scheduling import main as scheduling_main
 from benchmarks.threads import main as threads_main
-from pz_activetrack import awake
+from pz_activetrack import awake, mask_shader
 from pz_activetrack.awake import KEEP_AWAKE_ENV
 from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 
@@ -102,3 +103,29 @@ def test_scheduling_benchmark_times_both_policies_on_one_vector_env(tmp_path):
     assert all(0 < ms < 50 for ms in data["step_async_ms_per_step"].values())
     rates = data["env_steps_per_s"]
     assert data["batch_over_other"] == pytest.approx(rates["batch"] / rates["other"], abs=1e-3)
+
+
+def test_lighting_benchmark_times_both_shaders_on_the_same_frames(tmp_path):
+    out = tmp_path / "lighting.json"
+    assert lighting.main(["--setups", "setup1", "--scenes", "2", "--drive-steps", "5", "--block", "10",
+                          "--blocks", "2", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    ms = data["setups"]["setup1"]["ms_per_frame"]
+    assert set(ms) == {"without", "with"} and all(0.01 < v < 50 for v in ms.values())
+    assert data["setups"]["setup1"]["without_over_with"] == pytest.approx(ms["without"] / ms["with"], abs=2e-3)
+    assert data["frames_per_shader_and_setup"] == 40
+
+
+def test_lighting_benchmark_stops_when_the_shaders_draw_different_frames(tmp_path, monkeypatch):
+    sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / "minimal", "minimal")
+    gamma = "pow(color, vec3(1/2.2))"
+    assert gamma in sources["gbuffer.frag"]
+    sources["gbuffer.frag"] = sources["gbuffer.frag"].replace(gamma, "pow(color, vec3(1/1.8))")
+    monkeypatch.setenv("PZ_ACTIVETRACK_CACHE", str(tmp_path / "cache"))
+    brighter = mask_shader.write_shader("minimal", sources)
+    monkeypatch.setattr(lighting, "with_lighting_shader", lambda: brighter)
+    out = tmp_path / "lighting.json"
+    with pytest.raises(RuntimeError, match="frames differ"):
+        lighting.measure(lighting.LightingCommand(setups=("setup1",), scenes=1, block=2, blocks=1, quiet=True,
+                                                  out=out))
+    assert not out.exists()

@@ -1,0 +1,138 @@
+"""Frame time of the tracker camera's shader with and without image-based lighting: ``python -m benchmarks.lighting``.
+
+The camera shader derived from SAPIEN's ``minimal`` one (:mod:`pz_activetrack.mask_shader`)
+leaves out the image-based lighting: the two environment cube-map lookups per fragment add
+exactly zero in scenes without an environment map, as every scene of the package is. This
+benchmark measures what leaving them out saves and checks that it changes no pixel: for each
+of ``--setups`` it builds the setup's world for ``--scenes`` seeded start poses (driven a few
+random steps), mounts a second camera on the tracker next to the world's own, with the same
+pose and intrinsics but drawn by the derived shader *with* the lighting terms, and renders
+``--block`` frames (render + readback) with each camera in turn, ``--blocks`` times. Every
+frame of the two cameras is compared byte for byte. Prints, and writes as JSON, ms per
+frame per shader and their ratio per setup; exits with an error if any frame differs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pz_activetrack import mask_shader, setups
+from pz_activetrack.atomic import write_json_atomic
+from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, run_main
+from pz_activetrack.config import EnvConfig
+from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.mask_shader import read_rgba
+from pz_activetrack.rendering import set_camera_shader
+from pz_activetrack.world import TRACKER, TrackingWorld
+
+PROG = "python -m benchmarks.lighting"
+VARIANTS = ("without", "with")  # image-based lighting left out (the package's shader) / kept
+
+
+@dataclass(frozen=True)
+class LightingCommand(OutputOptions):
+    """ms per camera frame with the package's shader and with the same shader keeping SAPIEN's
+    image-based lighting (see the module docstring of benchmarks.lighting)."""
+
+    setups: tuple[str, ...] = ("setup1", "setup2", "obstacles", "crowd_test")
+    """setups whose worlds are rendered"""
+    scenes: int = 3
+    """start poses (seeds 0, 1, ...) per setup"""
+    drive_steps: int = 20
+    """random physics steps after each start, so that robots are seen at various distances"""
+    block: int = 200
+    """frames per camera in a row"""
+    blocks: int = 6
+    """blocks per camera and scene, alternating"""
+    out: Path = Path("benchmarks/results/lighting/lighting.json")
+    """the JSON file written"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        unknown = [s for s in self.setups if s not in setups.SETUPS]
+        if unknown:
+            raise ConfigError(f"unknown setup(s) {unknown}; choose from {sorted(setups.SETUPS)}")
+        if not self.setups or self.scenes < 1 or self.drive_steps < 0 or self.block < 1 or self.blocks < 1:
+            raise ConfigError("need at least one setup, --scenes >= 1, --drive-steps >= 0, --block >= 1, --blocks >= 1")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main(PROG, lambda args: measure(parse(LightingCommand, args, PROG)), argv)
+
+
+def with_lighting_shader() -> Path:
+    """The folder of the package's ``minimal``-derived shader with the image-based lighting kept."""
+    edits = tuple(e for e in mask_shader.EDITS["minimal"] if e[1] != mask_shader.IMAGE_BASED_LIGHTING)
+    if len(edits) == len(mask_shader.EDITS["minimal"]):
+        raise ConfigError("the package's camera shader no longer leaves out the image-based lighting; "
+                          "nothing to compare")
+    sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / "minimal", "minimal", edits)
+    if sources is None:
+        raise ConfigError("the installed SAPIEN's minimal shader cannot be edited (see pz_activetrack.mask_shader)")
+    return mask_shader.write_shader("minimal", sources)
+
+
+def _frame(world: TrackingWorld, camera) -> np.ndarray:
+    world.scene.update_render()
+    camera.take_picture()
+    return read_rgba(camera, world.picture_name)
+
+
+def _second_camera(world: TrackingWorld, shader: Path):
+    """A camera on the tracker with the world camera's pose and intrinsics, drawn by ``shader``."""
+    own = world.camera
+    set_camera_shader(str(shader))
+    camera = world.scene.add_mounted_camera("lighting_benchmark_camera", world.robots[TRACKER].entity,
+                                            own.local_pose, own.width, own.height, own.fovy, own.near, own.far)
+    camera.set_perspective_parameters(own.near, own.far, own.fx, own.fy, own.cx, own.cy, own.skew)
+    return camera
+
+
+def measure(args: LightingCommand) -> int:
+    check_writable_file(args.out)
+    shader = with_lighting_shader()
+    results, mismatches = {}, []
+    for name in args.setups:
+        spent = dict.fromkeys(VARIANTS, 0.0)
+        frames = 0
+        for seed in range(args.scenes):
+            world = TrackingWorld(EnvConfig.from_kwargs(**setups.env_kwargs(name)))
+            rng = np.random.default_rng(seed)
+            world.reset(rng)
+            if world.picture_name != mask_shader.PACKED_PICTURE:
+                raise ConfigError(f"{name} does not render with the package's one-pass shader; nothing to compare")
+            limit = world.config.epuck.max_wheel_speed_rad_s
+            for _ in range(args.drive_steps):
+                world.step({robot: tuple(rng.uniform(-limit, limit, 2)) for robot in world.robots})
+            cameras = {"without": world.camera, "with": _second_camera(world, shader)}
+            for camera in cameras.values():
+                for _ in range(20):  # pipelines, caches
+                    _frame(world, camera)
+            if not np.array_equal(_frame(world, cameras["without"]), _frame(world, cameras["with"])):
+                mismatches.append(f"{name} seed {seed}")
+            for block in range(args.blocks * 2):
+                variant = VARIANTS[(block + block // 2) % 2]  # without, with, with, without, ...
+                start = time.perf_counter()
+                for _ in range(args.block):
+                    _frame(world, cameras[variant])
+                spent[variant] += time.perf_counter() - start
+            frames += args.block * args.blocks
+            world.close()
+        ms = {v: round(spent[v] / frames * 1000, 4) for v in VARIANTS}
+        results[name] = {"ms_per_frame": ms, "without_over_with": round(ms["without"] / ms["with"], 3)}
+    result = {"date": time.strftime("%Y-%m-%d"), "frames_per_shader_and_setup": args.block * args.blocks * args.scenes,
+              "setups": results}
+    if mismatches:
+        raise RuntimeError(f"frames differ between the two shaders ({', '.join(mismatches)}): the image-based "
+                           "lighting is not zero in these scenes; nothing written")
+    write_json_atomic(args.out, result)
+    info(result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
