@@ -8,12 +8,21 @@ of ``--setups`` it builds the setup's world for ``--scenes`` seeded start poses 
 random steps), mounts a second camera on the tracker next to the world's own, with the same
 pose and intrinsics but drawn by the derived shader *with* the lighting terms, and renders
 ``--block`` frames (render + readback) with each camera in turn, ``--blocks`` times. Every
-frame of the two cameras is compared byte for byte. Prints, and writes as JSON, ms per
-frame per shader and their ratio per setup; exits with an error if any frame differs.
+frame of the two cameras is compared byte for byte.
+
+Then, for each of ``--env-setups``, what it gives a whole env step: two tracker-only envs
+of the setup in this process, one of them built (and reset) with the lighting kept
+(:func:`pz_activetrack.mask_shader.shader_override`), stepped with the same seeded random
+actions (resets included) in alternating rounds of ``--env-round`` steps, ``--env-rounds``
+each; their observations are compared at the end of every round.
+
+Prints, and writes as JSON, ms per frame and env steps/s per shader and their ratios per
+setup; exits with an error, writing nothing, if any frame or observation differs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,16 +57,23 @@ class LightingCommand(OutputOptions):
     """frames per camera in a row"""
     blocks: int = 6
     """blocks per camera and scene, alternating"""
+    env_setups: tuple[str, ...] = ("setup2", "crowd_test")
+    """setups whose tracker-only envs are stepped with each shader (none: skip)"""
+    env_round: int = 1000
+    """env steps per round"""
+    env_rounds: int = 6
+    """rounds per shader, alternating"""
     out: Path = Path("benchmarks/results/lighting/lighting.json")
     """the JSON file written"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        unknown = [s for s in self.setups if s not in setups.SETUPS]
+        unknown = [s for s in (*self.setups, *self.env_setups) if s not in setups.SETUPS]
         if unknown:
             raise ConfigError(f"unknown setup(s) {unknown}; choose from {sorted(setups.SETUPS)}")
-        if not self.setups or self.scenes < 1 or self.drive_steps < 0 or self.block < 1 or self.blocks < 1:
-            raise ConfigError("need at least one setup, --scenes >= 1, --drive-steps >= 0, --block >= 1, --blocks >= 1")
+        if (self.scenes < 1 or self.drive_steps < 0 or self.block < 1 or self.blocks < 1 or self.env_round < 1
+                or self.env_rounds < 1):
+            raise ConfigError("need --scenes, --block, --blocks, --env-round and --env-rounds >= 1, --drive-steps >= 0")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,7 +111,22 @@ def _second_camera(world: TrackingWorld, shader: Path):
 def measure(args: LightingCommand) -> int:
     check_writable_file(args.out)
     shader = with_lighting_shader()
-    results, mismatches = {}, []
+    mismatches: list[str] = []
+    result = {"date": time.strftime("%Y-%m-%d"), "frames_per_shader_and_setup": args.block * args.blocks * args.scenes,
+              "setups": _frames(args, shader, mismatches),
+              "env_steps_per_shader_and_setup": args.env_round * args.env_rounds,
+              "envs": {name: _envs(name, args, shader, mismatches) for name in args.env_setups}}
+    if mismatches:
+        raise RuntimeError(f"frames differ between the two shaders ({', '.join(mismatches)}): the image-based "
+                           "lighting is not zero in these scenes; nothing written")
+    write_json_atomic(args.out, result)
+    info(result)
+    return 0
+
+
+def _frames(args: LightingCommand, shader: Path, mismatches: list[str]) -> dict:
+    """ms per frame of the two cameras in each setup's driven scenes."""
+    results = {}
     for name in args.setups:
         spent = dict.fromkeys(VARIANTS, 0.0)
         frames = 0
@@ -123,15 +154,53 @@ def measure(args: LightingCommand) -> int:
             frames += args.block * args.blocks
             world.close()
         ms = {v: round(spent[v] / frames * 1000, 4) for v in VARIANTS}
-        results[name] = {"ms_per_frame": ms, "without_over_with": round(ms["without"] / ms["with"], 3)}
-    result = {"date": time.strftime("%Y-%m-%d"), "frames_per_shader_and_setup": args.block * args.blocks * args.scenes,
-              "setups": results}
-    if mismatches:
-        raise RuntimeError(f"frames differ between the two shaders ({', '.join(mismatches)}): the image-based "
-                           "lighting is not zero in these scenes; nothing written")
-    write_json_atomic(args.out, result)
-    info(result)
-    return 0
+        results[name] = {"ms_per_frame": ms, "ms_without_over_with": round(ms["without"] / ms["with"], 3)}
+    return results
+
+
+def _envs(name: str, args: LightingCommand, shader: Path, mismatches: list[str]) -> dict:
+    """Env steps/s of two tracker-only envs of ``name``, one per shader, in alternating rounds."""
+    envs, spaces, last = {}, {}, {}
+    for variant in VARIANTS:
+        envs[variant] = setups.make_env(name)
+        spaces[variant] = envs[variant].unwrapped.action_space(TRACKER)
+        spaces[variant].seed(0)
+    contexts = {"without": contextlib.nullcontext, "with": lambda: mask_shader.shader_override("minimal", shader)}
+
+    def run(variant: str, steps: int) -> None:
+        env = envs[variant]
+        for _ in range(steps):
+            if not env.agents:
+                with contexts[variant]():
+                    observations, _ = env.reset()
+            else:
+                observations = env.step({TRACKER: spaces[variant].sample()})[0]
+            last[variant] = observations.get(TRACKER)
+        if variant == "with" and envs[variant].unwrapped._world.camera_shader != str(shader):
+            raise RuntimeError(f"the {name} env built without the shader it was to compare")
+
+    for variant in VARIANTS:
+        with contexts[variant]():
+            envs[variant].reset(seed=0)
+        run(variant, 100)  # pipelines, caches
+    spent = dict.fromkeys(VARIANTS, 0.0)
+    try:
+        for block in range(args.env_rounds * 2):
+            variant = VARIANTS[(block + block // 2) % 2]
+            start = time.perf_counter()
+            run(variant, args.env_round)
+            spent[variant] += time.perf_counter() - start
+            if block % 2 == 1 and not _same(last["without"], last["with"]):
+                mismatches.append(f"{name} env, round {block // 2}")
+    finally:
+        for env in envs.values():
+            env.close()
+    rates = {v: round(args.env_round * args.env_rounds / spent[v], 1) for v in VARIANTS}
+    return {"env_steps_per_s": rates, "rate_without_over_with": round(rates["without"] / rates["with"], 3)}
+
+
+def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
 
 
 if __name__ == "__main__":

@@ -46,11 +46,13 @@ How the mask travels, per base shader:
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import tempfile
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -200,6 +202,26 @@ def write_shader(base: str, sources: dict[str, str]) -> Path:
     home = cache_root() / "shaders" / f"{base}-{digest.hexdigest()[:16]}"
     _write_once(home, sources, root / "common")
     return home / SHADER_NAME
+
+
+@contextlib.contextmanager
+def shader_override(base: str, folder: Path) -> Iterator[None]:
+    """Inside the block, scenes built for ``base`` use the derived shader in ``folder`` (from
+    :func:`write_shader`) instead of the package's: how ``benchmarks.lighting`` steps envs
+    of two shader variants side by side in one process. A world keeps the shader of the
+    scene it built; one that rebuilds its scene at reset (a random obstacle field) needs
+    its resets inside the block too."""
+    key = f"{sapien_shader_root()}:{base}"
+    missing = key not in _cached
+    saved = _cached.get(key)
+    _cached[key] = Path(folder)
+    try:
+        yield
+    finally:
+        if missing:
+            del _cached[key]
+        else:
+            _cached[key] = saved
 
 
 def _fall_back(key: str, why: str) -> None:

@@ -487,6 +487,12 @@ class TrackingWorld:
         return image
 
     @property
+    def camera_shader(self) -> str:
+        """The shader this scene's cameras were made with: a SAPIEN shader's name, or the
+        folder of the target-mask shader derived from it (:mod:`pz_activetrack.mask_shader`)."""
+        return self._shader
+
+    @property
     def picture_name(self) -> str:
         """The picture a tracker camera's frame is read from: RGB and target mask in one
         (:func:`pz_activetrack.mask_shader.read_rgba` reads it as ``(H, W, 4)`` uint8)."""

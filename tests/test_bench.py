@@ -108,15 +108,21 @@ def test_scheduling_benchmark_times_both_policies_on_one_vector_env(tmp_path):
 def test_lighting_benchmark_times_both_shaders_on_the_same_frames(tmp_path):
     out = tmp_path / "lighting.json"
     assert lighting.main(["--setups", "setup1", "--scenes", "2", "--drive-steps", "5", "--block", "10",
-                          "--blocks", "2", "--quiet", "--out", str(out)]) == 0
+                          "--blocks", "2", "--env-setups", "obstacles", "--env-round", "40", "--env-rounds", "2",
+                          "--quiet", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     ms = data["setups"]["setup1"]["ms_per_frame"]
     assert set(ms) == {"without", "with"} and all(0.01 < v < 50 for v in ms.values())
-    assert data["setups"]["setup1"]["without_over_with"] == pytest.approx(ms["without"] / ms["with"], abs=2e-3)
+    assert data["setups"]["setup1"]["ms_without_over_with"] == pytest.approx(ms["without"] / ms["with"], abs=2e-3)
     assert data["frames_per_shader_and_setup"] == 40
+    # the obstacle setup rebuilds its scene at every reset: the envs still compare frame for frame
+    rates = data["envs"]["obstacles"]["env_steps_per_s"]
+    assert set(rates) == {"without", "with"} and all(rate > 20 for rate in rates.values())
+    assert data["env_steps_per_shader_and_setup"] == 80
 
 
-def test_lighting_benchmark_stops_when_the_shaders_draw_different_frames(tmp_path, monkeypatch):
+@pytest.mark.parametrize("where", ["frames", "envs"])
+def test_lighting_benchmark_stops_when_the_shaders_draw_different_frames(where, tmp_path, monkeypatch):
     sources = mask_shader.derive_sources(mask_shader.sapien_shader_root() / "minimal", "minimal")
     gamma = "pow(color, vec3(1/2.2))"
     assert gamma in sources["gbuffer.frag"]
@@ -126,6 +132,7 @@ def test_lighting_benchmark_stops_when_the_shaders_draw_different_frames(tmp_pat
     monkeypatch.setattr(lighting, "with_lighting_shader", lambda: brighter)
     out = tmp_path / "lighting.json"
     with pytest.raises(RuntimeError, match="frames differ"):
-        lighting.measure(lighting.LightingCommand(setups=("setup1",), scenes=1, block=2, blocks=1, quiet=True,
-                                                  out=out))
+        lighting.measure(lighting.LightingCommand(
+            setups=("setup1",) if where == "frames" else (), scenes=1, block=2, blocks=1,
+            env_setups=("setup1",) if where == "envs" else (), env_round=5, env_rounds=1, quiet=True, out=out))
     assert not out.exists()
