@@ -5,8 +5,10 @@ Split in the manner of ManiSkill3 tasks:
 
 * :meth:`TrackingWorld._load_scene` builds everything (about 3 ms), lazily, at the
   first :meth:`TrackingWorld.reset`, so a world that was never reset is cheap and
-  picklable; it is rebuilt only when the obstacles change (a random
-  :class:`~pz_activetrack.config.ObstacleField` draws a new layout every reset);
+  picklable; when the obstacles change (a random
+  :class:`~pz_activetrack.config.ObstacleField` draws a new layout every reset) only the
+  obstacles are replaced (:meth:`TrackingWorld._replace_obstacles`): the robots, camera,
+  walls and light stay, and the renderer keeps what it made for them;
 * :meth:`TrackingWorld._initialize_episode` poses the robots for a new episode at
   start poses drawn from a seeded generator (re-posing is far cheaper than a rebuild;
   PhysX's pack/unpack is not exact, so resets go through poses only);
@@ -111,6 +113,7 @@ class TrackingWorld:
         self._distractor_seg_ids = np.zeros(0, np.int32)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
         self._obstacle_circles = np.zeros((3, 0))  # rows x, y, bounding radius (m); one column per obstacle
+        self._obstacle_entities: list[sapien.Entity] = []  # their collision actors and visuals in the scene
 
     # ------------------------------------------------------------------ building
     @property
@@ -132,10 +135,6 @@ class TrackingWorld:
     def _load_scene(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
         """Create the scene: light, floor, walls, obstacles, robots, camera."""
         cfg = self.config
-        self.obstacles = obstacles
-        self._obstacle_circles = np.array(
-            [(o.position_m[0], o.position_m[1], bounding_radius_m(o)) for o in obstacles], np.float64,
-        ).reshape(-1, 3).T
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None
         self._target_mask = mask_dir is not None
@@ -150,11 +149,7 @@ class TrackingWorld:
         self.scene = scene
         self._add_floor()
         self._add_walls()
-        merged = cfg.world.merge_obstacle_visuals and obstacles
-        for obstacle in obstacles:
-            self._add_obstacle(obstacle, visual=not merged)
-        if merged:
-            self._add_obstacles_visual(obstacles)
+        self._add_obstacles(obstacles)
         look = cfg.world.robot_appearance
         self.robots = {}
         for name in self.tracker_names:
@@ -241,7 +236,34 @@ class TrackingWorld:
             builder.set_initial_pose(sapien.Pose([cx, cy, z]))
             builder.build_static(name=f"wall_{i}")
 
-    def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> None:
+    def _add_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
+        """Add ``obstacles`` to the scene (collision shapes, and visuals: one merged mesh or
+        one per obstacle) and make them the world's obstacles."""
+        self.obstacles = obstacles
+        self._obstacle_circles = np.array(
+            [(o.position_m[0], o.position_m[1], bounding_radius_m(o)) for o in obstacles], np.float64,
+        ).reshape(-1, 3).T
+        merged = self.config.world.merge_obstacle_visuals and obstacles
+        self._obstacle_entities = [self._add_obstacle(obstacle, visual=not merged) for obstacle in obstacles]
+        if merged:
+            self._obstacle_entities.append(self._add_obstacles_visual(obstacles))
+
+    def _replace_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
+        """A new obstacle layout in the built scene: the old obstacles' entities out, the new
+        ones in (with mask level 0 when the target mask rides in the colour alpha). The same
+        episodes as building a new scene for them (per-episode digests of 10 seeded episodes
+        in a row of ``obstacles`` and ``crowd_test``; the recorded ladder digests and the
+        shipped obstacle tables replay), at a fraction of a rebuild's cost."""
+        for entity in self._obstacle_entities:
+            self.scene.remove_entity(entity)
+        self._add_obstacles(obstacles)
+        if self._target_mask:
+            for entity in self._obstacle_entities:
+                body = entity.find_component_by_type(render.RenderBodyComponent)
+                if body is not None:
+                    body.set_property(MASK_PROPERTY, 0)
+
+    def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> sapien.Entity:
         """A static obstacle: its collision shape, and its visual unless all obstacles
         are drawn as one mesh (:meth:`_add_obstacles_visual`)."""
         builder = self.scene.create_actor_builder()
@@ -261,9 +283,9 @@ class TrackingWorld:
         builder.set_initial_pose(
             sapien.Pose([x, y, sz / 2], [math.cos(spec.yaw_rad / 2), 0, 0, math.sin(spec.yaw_rad / 2)])
         )
-        builder.build_static(name="obstacle")
+        return builder.build_static(name="obstacle")
 
-    def _add_obstacles_visual(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
+    def _add_obstacles_visual(self, obstacles: tuple[ObstacleSpec, ...]) -> sapien.Entity:
         """Every obstacle's visual as one shape (pz_activetrack.meshes): one draw per frame."""
         material = render.RenderMaterial(base_color=list(OBSTACLE_COLOR))
         body = render.RenderBodyComponent()
@@ -272,11 +294,12 @@ class TrackingWorld:
         entity.name = "obstacles_visual"
         entity.add_component(body)
         self.scene.add_entity(entity)
+        return entity
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rng: np.random.Generator) -> None:
         """Draw the episode's start poses (and obstacle layout), build the scene if it is
-        missing or its obstacles change, and pose the robots."""
+        missing, replace its obstacles if they change, and pose the robots."""
         self._pending_noise.clear()  # drawn for a frame of the episode before, never read
         poses = self._draw_start_poses(rng)
         obstacles = self.config.world.obstacles
@@ -284,9 +307,10 @@ class TrackingWorld:
         if field is not None:
             keep_clear = [(x, y) for x, y, _ in poses.values()]
             obstacles = obstacles + sample_layout(field, rng, keep_clear)
-        if not self.built or obstacles != self.obstacles:
-            self.close()
+        if not self.built:
             self._load_scene(obstacles)
+        elif obstacles != self.obstacles:
+            self._replace_obstacles(obstacles)
         self._initialize_episode(poses)
         randomization = self.config.world.randomization
         if randomization.enabled:  # drawn last: the poses and layouts of other setups stay as they were
@@ -614,6 +638,7 @@ class TrackingWorld:
         self.robots = {}
         self.scene = None
         self.obstacles = ()
+        self._obstacle_entities = []
 
 
 def _rgb_uint8(picture: np.ndarray) -> np.ndarray:
