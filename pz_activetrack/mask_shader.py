@@ -208,9 +208,8 @@ def write_shader(base: str, sources: dict[str, str]) -> Path:
 def shader_override(base: str, folder: Path) -> Iterator[None]:
     """Inside the block, scenes built for ``base`` use the derived shader in ``folder`` (from
     :func:`write_shader`) instead of the package's: how ``benchmarks.lighting`` steps envs
-    of two shader variants side by side in one process. A world keeps the shader of the
-    scene it built; one that rebuilds its scene at reset (a random obstacle field) needs
-    its resets inside the block too."""
+    of two shader variants side by side in one process. A world builds its scene, and
+    with it its cameras and their shader, at its first reset; later resets keep them."""
     key = f"{sapien_shader_root()}:{base}"
     missing = key not in _cached
     saved = _cached.get(key)

@@ -115,7 +115,7 @@ def test_lighting_benchmark_times_both_shaders_on_the_same_frames(tmp_path):
     assert set(ms) == {"without", "with"} and all(0.01 < v < 50 for v in ms.values())
     assert data["setups"]["setup1"]["ms_without_over_with"] == pytest.approx(ms["without"] / ms["with"], abs=2e-3)
     assert data["frames_per_shader_and_setup"] == 40
-    # the obstacle setup rebuilds its scene at every reset: the envs still compare frame for frame
+    # a new obstacle layout at every reset (new obstacle visuals): the envs still compare frame for frame
     rates = data["envs"]["obstacles"]["env_steps_per_s"]
     assert set(rates) == {"without", "with"} and all(rate > 20 for rate in rates.values())
     assert data["env_steps_per_shader_and_setup"] == 80

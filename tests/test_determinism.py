@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 import pz_activetrack
+from pz_activetrack import setups
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rollout_digest import rollout_digest  # noqa: E402
@@ -33,6 +34,16 @@ def test_reset_reuses_scene_without_changing_episodes(closing):
     rollout_digest("continuous", 3, STEPS, env=env)
     rollout_digest("continuous", 4, 50, env=env)
     assert rollout_digest("continuous", 11, STEPS, env=env) == fresh
+
+
+@pytest.mark.parametrize("setup", ["obstacles", "crowd_test"])
+def test_new_obstacle_layouts_in_a_used_scene_play_a_fresh_envs_episodes(setup, closing):
+    """A random obstacle field draws a new layout every reset, which replaces the obstacles in
+    the scene the env already has: each episode of a run is the one a fresh env plays."""
+    env = closing(setups.make_parallel_env(setup, action_type="continuous"))
+    in_a_row = [rollout_digest("continuous", seed, 150, env=env) for seed in (2, 3, 4)]
+    assert in_a_row == [rollout_digest("continuous", seed, 150, setup=setup) for seed in (2, 3, 4)]
+    assert len(set(in_a_row)) == 3
 
 
 def test_same_seed_same_episode_across_processes():
