@@ -251,9 +251,9 @@ class TrackingWorld:
     def _replace_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
         """A new obstacle layout in the built scene: the old obstacles' entities out, the new
         ones in (with mask level 0 when the target mask rides in the colour alpha). The same
-        episodes as building a new scene for them (per-episode digests of 10 seeded episodes
-        in a row of ``obstacles`` and ``crowd_test``; the recorded ladder digests and the
-        shipped obstacle tables replay), at a fraction of a rebuild's cost."""
+        episodes as building a new scene for them, at a fraction of the cost: episodes played
+        in a row equal fresh envs' (``tests/test_determinism.py``), and the recorded ladder
+        digests and the shipped obstacle tables replay."""
         for entity in self._obstacle_entities:
             self.scene.remove_entity(entity)
         self._add_obstacles(obstacles)
