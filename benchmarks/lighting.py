@@ -146,7 +146,7 @@ def _frames(args: LightingCommand, shader: Path, mismatches: list[str]) -> dict:
             if not np.array_equal(_frame(world, cameras["without"]), _frame(world, cameras["with"])):
                 mismatches.append(f"{name} seed {seed}")
             for block in range(args.blocks * 2):
-                variant = VARIANTS[(block + block // 2) % 2]  # without, with, with, without, ...
+                variant = _variant(block)
                 start = time.perf_counter()
                 for _ in range(args.block):
                     _frame(world, cameras[variant])
@@ -186,7 +186,7 @@ def _envs(name: str, args: LightingCommand, shader: Path, mismatches: list[str])
     spent = dict.fromkeys(VARIANTS, 0.0)
     try:
         for block in range(args.env_rounds * 2):
-            variant = VARIANTS[(block + block // 2) % 2]
+            variant = _variant(block)
             start = time.perf_counter()
             run(variant, args.env_round)
             spent[variant] += time.perf_counter() - start
@@ -197,6 +197,12 @@ def _envs(name: str, args: LightingCommand, shader: Path, mismatches: list[str])
             env.close()
     rates = {v: round(args.env_round * args.env_rounds / spent[v], 1) for v in VARIANTS}
     return {"env_steps_per_s": rates, "rate_without_over_with": round(rates["without"] / rates["with"], 3)}
+
+
+def _variant(block: int) -> str:
+    """The shader of the ``block``-th block: without, with, with, without, without, with, ...
+    (each pair of blocks runs both, the one that ran second going first in the next pair)."""
+    return VARIANTS[(block + block // 2) % 2]
 
 
 def _same(a: np.ndarray | None, b: np.ndarray | None) -> bool:

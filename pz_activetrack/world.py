@@ -247,21 +247,20 @@ class TrackingWorld:
         self._obstacle_entities = [self._add_obstacle(obstacle, visual=not merged) for obstacle in obstacles]
         if merged:
             self._obstacle_entities.append(self._add_obstacles_visual(obstacles))
-
-    def _replace_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
-        """A new obstacle layout in the built scene: the old obstacles' entities out, the new
-        ones in (with mask level 0 when the target mask rides in the colour alpha). The same
-        episodes as building a new scene for them, at a fraction of the cost: episodes played
-        in a row equal fresh envs' (``tests/test_determinism.py``), and the recorded ladder
-        digests and the shipped obstacle tables replay."""
-        for entity in self._obstacle_entities:
-            self.scene.remove_entity(entity)
-        self._add_obstacles(obstacles)
-        if self._target_mask:
+        if self._target_mask and self.robots:  # obstacles laid after the scene's first build, as _add_floor
             for entity in self._obstacle_entities:
                 body = entity.find_component_by_type(render.RenderBodyComponent)
                 if body is not None:
                     body.set_property(MASK_PROPERTY, 0)
+
+    def _replace_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
+        """A new obstacle layout in the built scene: the old obstacles' entities out, the new
+        ones in. The same episodes as building a new scene for them, at a fraction of the
+        cost: episodes played in a row equal fresh envs' (``tests/test_determinism.py``), and
+        the recorded ladder digests and the shipped obstacle tables replay."""
+        for entity in self._obstacle_entities:
+            self.scene.remove_entity(entity)
+        self._add_obstacles(obstacles)
 
     def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> sapien.Entity:
         """A static obstacle: its collision shape, and its visual unless all obstacles
