@@ -23,8 +23,17 @@ say() { printf '[setup] %s\n' "$*"; }
 LOG="$(mktemp -t pz-setup.XXXXXX)"
 trap 'rm -f "$LOG"' EXIT
 # pip's output goes to a log that is shown only when a step fails
-quiet() { "$@" >"$LOG" 2>&1 || { grep -v "is ignored: it is neither" "$LOG" >&2; die "failed: $*"; }; }
+quiet() { "$@" >"$LOG" 2>&1 || { grep -v "is ignored: it is neither" "$LOG" >&2; no_space_hint; die "failed: $*"; }; }
 die() { printf '[setup] ERROR: %s\n' "$*" >&2; exit 1; }
+# A full disk shows as pip's "[Errno 28]": say where the space is missing and how much the
+# set-up takes (the venv with every extra is about 2 GB, torch 0.75 GB of it).
+no_space_hint() {
+    grep -q "No space left on device" "$LOG" || return 0
+    printf '[setup] the disk is full: the virtual environment needs about 2 GB (with every extra) in %s;\n' \
+        "$(dirname "$VENV")" >&2
+    df -h "$(dirname "$VENV")" "${TMPDIR:-/tmp}" >&2 || true
+    printf '[setup] free space there (or set PZ_VENV to a folder on a larger disk) and rerun\n' >&2
+}
 
 # 1. Virtual environment (created once, reused afterwards).
 if [ ! -x "$VENV/bin/python" ]; then

@@ -28,7 +28,14 @@ start=$SECONDS
 say() { printf '[wheel-test] %s\n' "$*"; }
 die() { printf '[wheel-test] ERROR: %s\n' "$*" >&2; exit 1; }
 # a step's output goes to a log that is shown only when the step fails
-quiet() { "$@" >"$LOG" 2>&1 || { cat "$LOG" >&2; die "failed: $*"; }; }
+quiet() { "$@" >"$LOG" 2>&1 || { cat "$LOG" >&2; no_space_hint; die "failed: $*"; }; }
+# pip's "[Errno 28]": the fresh venv with torch and the train extra takes about 2 GB
+no_space_hint() {
+    grep -q "No space left on device" "$LOG" || return 0
+    printf '[wheel-test] the disk is full: the test venv needs about 2 GB in %s\n' "$WORK" >&2
+    df -h "$WORK" >&2 || true
+    printf '[wheel-test] free space there (or set PZ_WHEEL_TEST_DIR to a folder on a larger disk) and rerun\n' >&2
+}
 
 # 1. The sources as the working tree has them (tracked and new files, not ignored ones),
 #    copied, so that the build neither writes into the checkout nor packs stale build output.
