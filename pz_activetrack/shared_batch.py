@@ -2,7 +2,9 @@
 
 The worker processes of :mod:`pz_activetrack.vector_env` write every step's frames,
 rewards, end flags and infos straight into this block and the parent reads them from
-it, so no image is pickled: per step only the actions and a short reply cross the pipes.
+it, so no image is pickled. The parent writes each step's actions into the block too, when
+they are an array of the action space's kind, and per step only a few bytes cross the
+pipes (:mod:`pz_activetrack.vector_worker`).
 The block is a ``multiprocessing.RawArray`` handed to the workers when they start: it
 needs no name, no unlinking and no resource tracker, unlike ``shared_memory``.
 """
@@ -35,12 +37,13 @@ class BatchViews:
     truncated: np.ndarray  # (n,) bool
     info: dict[str, np.ndarray]  # key -> (n,): the info going with ``obs``
     final_info: dict[str, np.ndarray]  # key -> (n,): the last step's info of an episode that ended
+    actions: np.ndarray  # (n, *action shape): the actions of the step the parent asked for
 
     def rows(self, start: int, stop: int) -> BatchViews:
         part = slice(start, stop)
         return BatchViews(self.obs[part], self.final_obs[part], self.rewards[part], self.terminated[part],
                           self.truncated[part], {k: v[part] for k, v in self.info.items()},
-                          {k: v[part] for k, v in self.final_info.items()})
+                          {k: v[part] for k, v in self.final_info.items()}, self.actions[part])
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,8 @@ class BatchLayout:
     num_envs: int
     obs_shape: tuple[int, ...]
     info_fields: tuple[tuple[str, str], ...]  # (key, NumPy dtype string), see info_dtypes
+    action_shape: tuple[int, ...] = ()  # one env's action: () for Discrete, (2,) for the wheels' Box
+    action_dtype: str = "<i8"  # int64 for Discrete; float64 for a Box (float32 and float64 actions exactly)
 
     def _arrays(self) -> list[tuple[str, tuple[int, ...], np.dtype]]:
         n = self.num_envs
@@ -57,7 +62,8 @@ class BatchLayout:
                   ("final_obs", (n, *self.obs_shape), np.dtype(np.uint8)),
                   ("rewards", (n,), np.dtype(np.float64)),
                   ("terminated", (n,), np.dtype(np.bool_)),
-                  ("truncated", (n,), np.dtype(np.bool_))]
+                  ("truncated", (n,), np.dtype(np.bool_)),
+                  ("actions", (n, *self.action_shape), np.dtype(self.action_dtype))]
         for prefix in ("info", "final_info"):
             arrays += [(f"{prefix}.{key}", (n,), np.dtype(dtype)) for key, dtype in self.info_fields]
         return arrays
@@ -89,4 +95,4 @@ class BatchLayout:
         keys = [key for key, _ in self.info_fields]
         return BatchViews(arrays["obs"], arrays["final_obs"], arrays["rewards"], arrays["terminated"],
                           arrays["truncated"], {k: arrays[f"info.{k}"] for k in keys},
-                          {k: arrays[f"final_info.{k}"] for k in keys})
+                          {k: arrays[f"final_info.{k}"] for k in keys}, arrays["actions"])

@@ -70,9 +70,11 @@ import threading
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import wait
+from multiprocessing.reduction import ForkingPickler
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -82,7 +84,7 @@ from .exceptions import ConfigError, EpisodeStateError
 from .shared_batch import BatchLayout, info_dtypes
 from .targets import target_env_kwargs
 from .vector import require_one_pair
-from .vector_worker import WorkerSpec, run_worker
+from .vector_worker import OK, STEP, WorkerSpec, run_worker
 from .world import TRACKER
 
 START_METHODS = ("spawn", "forkserver", "fork")
@@ -171,7 +173,10 @@ class TrackingVectorEnv(VectorEnv):
             raise ConfigError(f"batch_size={self.batch_size} exceeds num_envs={num_envs}")
 
         context = mp.get_context(options.start_method)
-        layout = BatchLayout(num_envs, tuple(self.single_observation_space.shape), info_dtypes())
+        discrete = isinstance(self.single_action_space, spaces.Discrete)
+        self._action_kinds = "iu" if discrete else "f"  # the action arrays that go through the block
+        layout = BatchLayout(num_envs, tuple(self.single_observation_space.shape), info_dtypes(),
+                             tuple(self.single_action_space.shape), "<i8" if discrete else "<f8")
         self._block = layout.allocate(context)
         self._views = layout.views(self._block)
         self._info_keys = [key for key, _ in layout.info_fields]
@@ -248,7 +253,23 @@ class TrackingVectorEnv(VectorEnv):
         self._check_open()
         if self._needs_reset:
             raise EpisodeStateError("call reset() before stepping (first use, or after an error in a worker)")
-        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        if env_ids is None:  # every env, in order: no ids to check
+            if len(actions) != self.num_envs:
+                raise ValueError(f"need one action per env ({self.num_envs}), got {len(actions)}")
+            workers = range(len(self._bounds))
+            for w in workers:
+                self._check_free(w)
+            if self._fits_block(actions):
+                self._views.actions[:] = actions
+                for w in workers:
+                    self._conns[w].send_bytes(STEP)
+                    self._busy.add(w)
+            else:
+                for w in workers:
+                    self._conns[w].send(("step", actions[slice(*self._bounds[w])]))
+                    self._busy.add(w)
+            return
+        ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
         if len(actions) != len(ids):
             raise ValueError(f"need one action per env id ({len(ids)}), got {len(actions)}")
         if len(np.unique(ids)) != len(ids) or ids.min(initial=0) < 0 or ids.max(initial=0) >= self.num_envs:
@@ -260,14 +281,33 @@ class TrackingVectorEnv(VectorEnv):
             start, stop = self._bounds[w]
             if (position[start:stop] < 0).any():
                 raise ValueError(f"env_ids must name every env of a worker (worker {w}: envs {start}-{stop - 1})")
-            if w in self._busy or w in self._ready:
-                raise EpisodeStateError(f"envs {start}-{stop - 1} are still stepping or not yet returned by recv()")
+            self._check_free(w)
+        through_block = self._fits_block(actions, len(ids))
         for w in workers:
             start, stop = self._bounds[w]
             chosen = position[start:stop]
-            local = actions[chosen] if isinstance(actions, np.ndarray) else [actions[k] for k in chosen]
-            self._conns[w].send(("step", local))
+            if through_block:
+                self._views.actions[start:stop] = actions[chosen]
+                self._conns[w].send_bytes(STEP)
+            else:
+                local = actions[chosen] if isinstance(actions, np.ndarray) else [actions[k] for k in chosen]
+                self._conns[w].send(("step", local))
             self._busy.add(w)
+
+    def _check_free(self, w: int) -> None:
+        if w in self._busy or w in self._ready:
+            start, stop = self._bounds[w]
+            raise EpisodeStateError(f"envs {start}-{stop - 1} are still stepping or not yet returned by recv()")
+
+    def _fits_block(self, actions, count: int | None = None) -> bool:
+        """Whether ``actions`` can go through the shared block unchanged: an array of
+        ``count`` (default all) actions of the space's shape whose dtype casts to the
+        block's exactly, integers for a Discrete space and floats for a Box (anything else
+        goes to the worker as it is, where the env checks it as a single env would)."""
+        block = self._views.actions
+        return (isinstance(actions, np.ndarray) and actions.dtype.kind in self._action_kinds
+                and actions.shape == ((self.num_envs if count is None else count), *block.shape[1:])
+                and np.can_cast(actions.dtype, block.dtype, "safe"))
 
     def recv(self):
         """The first ``batch_size`` envs whose step is done:
@@ -333,9 +373,9 @@ class TrackingVectorEnv(VectorEnv):
         for w, conn in enumerate(self._conns):
             try:
                 if w in self._busy:  # let a step in flight finish first
-                    conn.poll(CLOSE_TIMEOUT_S) and conn.recv()
+                    conn.poll(CLOSE_TIMEOUT_S) and conn.recv_bytes()
                 conn.send(("close",))
-                conn.poll(CLOSE_TIMEOUT_S) and conn.recv()
+                conn.poll(CLOSE_TIMEOUT_S) and conn.recv_bytes()
             except (OSError, EOFError):
                 pass  # the worker has gone already
         for proc in self._procs:
@@ -385,7 +425,8 @@ class TrackingVectorEnv(VectorEnv):
         for conn in conns:
             w = self._conns.index(conn)
             try:
-                reply = conn.recv()
+                raw = conn.recv_bytes()
+                reply = _OK_REPLY if raw == OK else ForkingPickler.loads(raw)
             except (EOFError, OSError):
                 reply = ("error", RuntimeError(f"worker {w} (pid {self._procs[w].pid}) died"), "")
             self._busy.discard(w)
@@ -404,12 +445,9 @@ class TrackingVectorEnv(VectorEnv):
         return payloads
 
     def _wait_for(self, workers: list[int]) -> dict[int, Any]:
-        payloads: dict[int, Any] = {}
-        pending = [self._conns[w] for w in workers]
-        while pending:
-            done = wait(pending)
-            payloads.update(self._receive(done))
-            pending = [c for c in pending if c not in done]
+        """Every reply of ``workers``, read in turn: each is needed, so waiting on them one
+        after another takes as long as waiting for whichever comes first, without a selector."""
+        payloads = self._receive([self._conns[w] for w in workers])
         for w in workers:
             self._ready.remove(w)
         return payloads
@@ -418,7 +456,7 @@ class TrackingVectorEnv(VectorEnv):
         """Wait for every step in flight and drop its results (errors included)."""
         for w in sorted(self._busy):
             try:
-                self._conns[w].recv()
+                self._conns[w].recv_bytes()  # an OK or a pickled reply: dropped either way
             except (EOFError, OSError):
                 pass
         self._busy.clear()
@@ -453,6 +491,7 @@ class TrackingVectorEnv(VectorEnv):
         return obs, rewards, terminated, truncated, infos
 
 
+_OK_REPLY = ("ok", None)
 _MAIN_LOCK = threading.Lock()
 
 

@@ -5,14 +5,20 @@ Each worker holds the arenas ``[start, stop)`` of the vector as one
 result into the shared block (:mod:`pz_activetrack.shared_batch`) and answers on its
 pipe with a short reply. Messages, parent -> worker:
 
+* the bytes :data:`STEP`: one step of every arena, with the actions the parent wrote into
+  the block's ``actions`` rows (the common case: an action array of the space's kind);
 * ``("reset", seeds, options)``: reset arena ``j`` with ``seeds[j]``;
-* ``("step", actions)``: one step of every arena, ``actions[j]`` for arena ``j``;
+* ``("step", actions)``: one step of every arena, ``actions[j]`` for arena ``j`` (actions
+  that are not such an array, so that the env checks them as they are);
 * ``("call", name, args, kwargs, arenas)``: call ``name`` (or read it) on those arenas' envs;
 * ``("set_attr", name, values)``: set attribute ``name`` of arena ``j``'s env to ``values[j]``;
 * ``("close",)``.
 
-Replies: ``("ok", payload)`` (``None`` for reset and step: the results are in the block),
-or ``("error", exception, traceback text)``. The first reply, ``("ok", None)`` or an
+Replies: the bytes :data:`OK` to a :data:`STEP`, ``("ok", payload)`` to the others
+(``None`` for reset and step: the results are in the block), or ``("error", exception,
+traceback text)``. The bytes messages skip pickling at both ends, which took a tenth of
+the parent's time per step (docs/performance.md); pickles start with byte 0x80, so the two
+kinds cannot be confused. The first reply, ``("ok", None)`` or an
 error, says whether the arenas could be built.
 """
 
@@ -22,6 +28,7 @@ import os
 import signal
 import traceback
 from dataclasses import dataclass
+from multiprocessing.reduction import ForkingPickler
 
 from .affinity import batch_scheduling, pin_process
 from .awake import KEEP_AWAKE_ENV
@@ -34,6 +41,9 @@ from .vector import VectorTrackingEnv
 # torch's OpenMP threads spin while waiting and starve the render thread on small
 # machines; a learned target (pz_activetrack.policies.SB3Policy) brings torch in.
 OMP_WAIT_POLICY = ("OMP_WAIT_POLICY", "PASSIVE")
+
+STEP = b"step"  # parent -> worker: step with the actions in the block
+OK = b"ok"  # worker -> parent: that step's results are in the block
 
 
 @dataclass(frozen=True)
@@ -91,9 +101,18 @@ def _warm_up() -> None:
 def _serve(venv: VectorTrackingEnv, views: BatchViews, conn) -> None:
     while True:
         try:
-            message = conn.recv()
+            raw = conn.recv_bytes()
         except (EOFError, OSError):  # the parent has gone
             return
+        if raw == STEP:
+            try:
+                _step(venv, views, views.actions.copy())  # a copy: the parent writes the next step's there
+            except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
+                _send_error(conn, exc)
+            else:
+                conn.send_bytes(OK)
+            continue
+        message = ForkingPickler.loads(raw)
         command, args = message[0], message[1:]
         if command == "close":
             conn.send(("ok", None))

@@ -175,6 +175,31 @@ def test_vector_env_asynchronous_mode_steps_each_env_as_a_separate_env(closing):
     assert sum(len(r) for r in rewards.values()) == 2 * 14
 
 
+def test_actions_of_any_form_play_the_same_steps_and_keep_the_envs_checks(closing):
+    """Action arrays of the space's kind go to the workers through shared memory, anything
+    else as it is: float32 and float64 arrays and lists give the same steps, and a float
+    array for a Discrete space is the env's error, not cast to integers on the way."""
+    kwargs, seed = {"action_type": "continuous", "max_cycles": 4}, 5
+    a = closing(make_vector_env("setup2", 2, 2, **kwargs))
+    b = closing(make_vector_env("setup2", 2, 2, **kwargs))
+    assert np.array_equal(a.reset(seed=seed)[0], b.reset(seed=seed)[0])
+    actions = np.random.default_rng(1).uniform(-1, 1, (9, 2, 2)).astype(np.float32)
+    forms = (lambda x: x.astype(np.float64), lambda x: [list(map(float, row)) for row in x], lambda x: x)
+    for t in range(9):
+        got, want = b.step(forms[t % 3](actions[t])), a.step(actions[t])
+        for x, y in zip(got[:4], want[:4], strict=True):
+            assert np.array_equal(x, y), t
+        _assert_same_infos(got[4], want[4], t)
+    discrete = closing(make_vector_env("setup1", 2, 2, max_cycles=4))
+    discrete.reset(seed=seed)
+    with pytest.raises(InvalidActionError, match="must be one integer"):
+        discrete.step(np.array([1.0, 2.0]))
+    discrete.reset(seed=seed)
+    as_list = discrete.step([7, 12])[0]
+    discrete.reset(seed=seed)
+    assert np.array_equal(discrete.step(np.array([7, 12], np.int32))[0], as_list)
+
+
 def test_worker_vector_env_errors(closing):
     with pytest.raises(ConfigError, match="batch_size"):
         make_vector_env("setup1", 4, 2, options=VectorEnvOptions(batch_size=3))
