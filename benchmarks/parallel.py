@@ -86,7 +86,8 @@ def _run_processes(context, processes: int, target, *args) -> dict:
 def measure_vector(num_envs: int, num_workers: int, warmup: int, window_s: float, pin: bool = True,
                    asynchronous: bool = False, batch_scheduling: bool = True) -> dict:
     """Total env steps/s of ``make_vector_env`` over the window (synchronous steps, or
-    send/recv of one worker's envs at a time)."""
+    send/recv of one worker's envs at a time), and the CPU time of this process (the
+    parent, which shares the cores with the workers) per env step."""
     batch = num_envs // num_workers if asynchronous else None
     venv = make_vector_env("setup1", num_envs, num_workers,
                            options=VectorEnvOptions(pin_workers=pin, batch_size=batch,
@@ -109,12 +110,13 @@ def measure_vector(num_envs: int, num_workers: int, warmup: int, window_s: float
     done = 0
     while done < warmup:
         done += step()
-    steps, start = 0, time.perf_counter()
+    steps, start, cpu = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - start < window_s:
         steps += step()
     rate = steps / (time.perf_counter() - start)
+    parent_cpu_s = time.process_time() - cpu  # this process's threads: what the parent takes from the workers' cores
     venv.close()
-    return {"steps_per_s": rate}
+    return {"steps_per_s": rate, "parent_cpu_us_per_env_step": parent_cpu_s / steps * 1e6}
 
 
 def _arena_process(rank: int, arenas: int, warmup: int, window_s: float, lockstep: bool, barrier, stop, conn) -> None:

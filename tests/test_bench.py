@@ -54,6 +54,15 @@ def test_lockstep_processes_step_together():
         measure_arena_processes(5, 2, warmup=5, window_s=0.5, lockstep=False)
 
 
+def test_vector_part_reports_the_parents_cpu_time_per_env_step():
+    from benchmarks.parallel import measure_vector
+
+    result = measure_vector(4, 2, warmup=8, window_s=1.0)
+    wall_us_per_env_step = 1e6 / result["steps_per_s"]
+    # the parent only sends actions and gathers results: busy for a small part of each step, never more than all
+    assert 0 < result["parent_cpu_us_per_env_step"] < wall_us_per_env_step
+
+
 def test_thread_profile_splits_the_step_between_python_and_the_renderer(tmp_path):
     out = tmp_path / "threads.json"
     assert threads_main(["--steps", "800", "--warmup", "50", "--quiet", "--out", str(out)]) == 0
