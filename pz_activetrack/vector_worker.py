@@ -16,9 +16,10 @@ pipe with a short reply. Messages, parent -> worker:
 
 Replies: the bytes :data:`OK` to a :data:`STEP`, ``("ok", payload)`` to the others
 (``None`` for reset and step: the results are in the block), or ``("error", exception,
-traceback text)``. The bytes messages skip pickling at both ends, which took a tenth of
-the parent's time per step (docs/performance.md); pickles start with byte 0x80, so the two
-kinds cannot be confused. The first reply, ``("ok", None)`` or an
+traceback text)``. The bytes messages skip pickling at both ends: the parent shares a core
+with a worker, so its time per step delays the whole synchronous step (docs/performance.md,
+"The parent's share of the cores"). Pickles start with byte 0x80, so the two kinds cannot
+be confused. The first reply, ``("ok", None)`` or an
 error, says whether the arenas could be built.
 """
 
