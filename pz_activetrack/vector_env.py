@@ -445,8 +445,9 @@ class TrackingVectorEnv(VectorEnv):
         return payloads
 
     def _wait_for(self, workers: list[int]) -> dict[int, Any]:
-        """Every reply of ``workers``, read in turn: each is needed, so waiting on them one
-        after another takes as long as waiting for whichever comes first, without a selector."""
+        """Every reply of ``workers``, read in turn: all of them are needed, so blocking on
+        each one after another ends when the last arrives, as a selector's loop would, at
+        less cost per step."""
         payloads = self._receive([self._conns[w] for w in workers])
         for w in workers:
             self._ready.remove(w)
