@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from benchmarks import lighting
+from benchmarks import lighting, scene_edits
 from benchmarks.awake import main as awake_main
 from benchmarks.bench import known_part, main, split_part
 from benchmarks.scheduling import main as scheduling_main
@@ -144,4 +144,28 @@ def test_lighting_benchmark_stops_when_the_shaders_draw_different_frames(where, 
         lighting.measure(lighting.LightingCommand(
             setups=("setup1",) if where == "frames" else (), scenes=1, block=2, blocks=1,
             env_setups=("setup1",) if where == "envs" else (), env_round=5, env_rounds=1, quiet=True, out=out))
+    assert not out.exists()
+
+
+def test_scene_edits_benchmark_times_every_edit_on_the_same_episodes(tmp_path):
+    out = tmp_path / "edits.json"
+    assert scene_edits.main(["--round-steps", "30", "--rounds", "2", "--quiet", "--out", str(out)]) == 0
+    edits = json.loads(out.read_text())["edits"]
+    assert set(edits) == set(scene_edits.EDITS)
+    for row in edits.values():
+        assert row["take_picture_us_median"] > 0 and row["take_picture_cpu_us_mean"] > 0 and row["env_steps_per_s"] > 50
+
+
+def test_scene_edits_benchmark_stops_when_an_edit_changes_the_picture(tmp_path, monkeypatch):
+    plain = scene_edits.apply_edit
+
+    def visible(world, edit):  # the light dimmed: a change every frame shows
+        plain(world, edit)
+        if edit == "light_in_place":
+            world._light.color = [0.1, 0.1, 0.1]
+
+    monkeypatch.setattr(scene_edits, "apply_edit", visible)
+    out = tmp_path / "edits.json"
+    with pytest.raises(RuntimeError, match="light_in_place"):
+        scene_edits.measure(scene_edits.SceneEditsCommand(round_steps=10, rounds=1, quiet=True, out=out))
     assert not out.exists()
