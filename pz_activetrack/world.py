@@ -5,10 +5,13 @@ Split in the manner of ManiSkill3 tasks:
 
 * :meth:`TrackingWorld._load_scene` builds everything (about 3 ms), lazily, at the
   first :meth:`TrackingWorld.reset`, so a world that was never reset is cheap and
-  picklable; when the obstacles change (a random
-  :class:`~pz_activetrack.config.ObstacleField` draws a new layout every reset) only the
-  obstacles are replaced (:meth:`TrackingWorld._replace_obstacles`): the robots, camera,
-  walls and light stay, and the renderer keeps what it made for them;
+  picklable; it is built anew for an episode whose obstacles change (a random
+  :class:`~pz_activetrack.config.ObstacleField` draws a new layout every reset) or whose
+  look is randomised (a new floor texture and light), with that episode's obstacles, floor
+  and light from the start. Editing a scene that has rendered instead (taking out the old
+  floor, obstacles or light) would leave every later frame's ``take_picture`` about three
+  times as long on SAPIEN 3.0 (docs/performance.md, "Scene edits that slow every later
+  frame"), which costs more than a new scene;
 * :meth:`TrackingWorld._initialize_episode` poses the robots for a new episode at
   start poses drawn from a seeded generator (re-posing is far cheaper than a rebuild;
   PhysX's pack/unpack is not exact, so resets go through poses only);
@@ -113,7 +116,6 @@ class TrackingWorld:
         self._distractor_seg_ids = np.zeros(0, np.int32)
         self.obstacles: tuple[ObstacleSpec, ...] = ()  # the obstacles in the current scene
         self._obstacle_circles = np.zeros((3, 0))  # rows x, y, bounding radius (m); one column per obstacle
-        self._obstacle_entities: list[sapien.Entity] = []  # their collision actors and visuals in the scene
 
     # ------------------------------------------------------------------ building
     @property
@@ -132,8 +134,9 @@ class TrackingWorld:
     def built(self) -> bool:
         return self.scene is not None
 
-    def _load_scene(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
-        """Create the scene: light, floor, walls, obstacles, robots, camera."""
+    def _load_scene(self, obstacles: tuple[ObstacleSpec, ...], episode_look: EpisodeAppearance | None = None) -> None:
+        """Create the scene: light, floor, walls, obstacles, robots, camera; with
+        ``episode_look`` (a randomised episode), its light and its floor (laid last)."""
         cfg = self.config
         get_renderer()  # raises NoRenderingDeviceError with the setup command
         mask_dir = mask_shader_dir(cfg.camera.shader) if cfg.camera.target_mask_in_alpha else None
@@ -145,9 +148,12 @@ class TrackingWorld:
         scene = sapien.Scene()
         scene.set_timestep(cfg.world.physics_timestep_s)
         scene.set_ambient_light(list(AMBIENT_RGB))
-        self._light = scene.add_directional_light(list(LIGHT_DIRECTION), list(LIGHT_RGB))
+        direction, rgb = ((LIGHT_DIRECTION, LIGHT_RGB) if episode_look is None
+                          else (episode_look.light_direction, episode_look.light_rgb))
+        self._light = scene.add_directional_light(list(direction), list(rgb))
         self.scene = scene
-        self._add_floor()
+        if episode_look is None:
+            self._add_floor()
         self._add_walls()
         self._add_obstacles(obstacles)
         look = cfg.world.robot_appearance
@@ -186,6 +192,8 @@ class TrackingWorld:
                 body = entity.find_component_by_type(render.RenderBodyComponent)
                 if body is not None:
                     body.set_property(MASK_PROPERTY, levels.get(id(entity), 0))
+        if episode_look is not None:  # after the robots and cameras, where a floor laid into a built scene went
+            self._add_floor(episode_look.floor_texture, episode_look.floor_texture_repeat_per_m)
 
     def _add_floor(self, texture: np.ndarray | None = None, repeats_per_m: float | None = None) -> None:
         """A textured quad, visual only (the robots never touch it, see
@@ -244,23 +252,10 @@ class TrackingWorld:
             [(o.position_m[0], o.position_m[1], bounding_radius_m(o)) for o in obstacles], np.float64,
         ).reshape(-1, 3).T
         merged = self.config.world.merge_obstacle_visuals and obstacles
-        self._obstacle_entities = [self._add_obstacle(obstacle, visual=not merged) for obstacle in obstacles]
+        for obstacle in obstacles:
+            self._add_obstacle(obstacle, visual=not merged)
         if merged:
-            self._obstacle_entities.append(self._add_obstacles_visual(obstacles))
-        if self._target_mask and self.robots:  # obstacles laid after the scene's first build, as _add_floor
-            for entity in self._obstacle_entities:
-                body = entity.find_component_by_type(render.RenderBodyComponent)
-                if body is not None:
-                    body.set_property(MASK_PROPERTY, 0)
-
-    def _replace_obstacles(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
-        """A new obstacle layout in the built scene: the old obstacles' entities out, the new
-        ones in. The same episodes as building a new scene for them, at a fraction of the
-        cost: episodes played in a row equal fresh envs' (``tests/test_determinism.py``), and
-        the recorded ladder digests and the shipped obstacle tables replay."""
-        for entity in self._obstacle_entities:
-            self.scene.remove_entity(entity)
-        self._add_obstacles(obstacles)
+            self._add_obstacles_visual(obstacles)
 
     def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> sapien.Entity:
         """A static obstacle: its collision shape, and its visual unless all obstacles
@@ -297,8 +292,8 @@ class TrackingWorld:
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rng: np.random.Generator) -> None:
-        """Draw the episode's start poses (and obstacle layout), build the scene if it is
-        missing, replace its obstacles if they change, and pose the robots."""
+        """Draw the episode's start poses (and obstacle layout, and randomised look), build
+        the scene if it is missing or they change it (module docstring), and pose the robots."""
         self._pending_noise.clear()  # drawn for a frame of the episode before, never read
         poses = self._draw_start_poses(rng)
         obstacles = self.config.world.obstacles
@@ -306,27 +301,26 @@ class TrackingWorld:
         if field is not None:
             keep_clear = [(x, y) for x, y, _ in poses.values()]
             obstacles = obstacles + sample_layout(field, rng, keep_clear)
-        if not self.built:
-            self._load_scene(obstacles)
-        elif obstacles != self.obstacles:
-            self._replace_obstacles(obstacles)
-        self._initialize_episode(poses)
         randomization = self.config.world.randomization
+        look = None
         if randomization.enabled:  # drawn last: the poses and layouts of other setups stay as they were
             seed = int(rng.integers(2**63))
             self._noise_rng = np.random.default_rng([seed, 1])
-            self._apply_appearance(draw_appearance(randomization, np.random.default_rng([seed, 0]),
-                                                   len(self.robots)))
+            robots = len(self.tracker_names) + len(self.target_names) + len(self.distractor_names)
+            look = draw_appearance(randomization, np.random.default_rng([seed, 0]), robots)
+        if not self.built or look is not None or obstacles != self.obstacles:
+            self.close()
+            self._load_scene(obstacles, look)
+        self._initialize_episode(poses)
+        if look is not None:
+            self._apply_appearance(look)
 
     def _apply_appearance(self, look: EpisodeAppearance) -> None:
-        """Dress the scene for one randomised episode (pz_activetrack.randomization)."""
+        """Dress the scene built for one randomised episode (pz_activetrack.randomization)
+        in what :meth:`_load_scene` did not: walls, ambient light, body tints, camera."""
         self.appearance = look
-        self.scene.remove_entity(self._floor)
-        self._add_floor(look.floor_texture, look.floor_texture_repeat_per_m)
         self._wall_material.base_color = list(look.wall_rgba)
         self.scene.set_ambient_light(list(look.ambient_rgb))
-        self.scene.remove_light(self._light)
-        self._light = self.scene.add_directional_light(list(look.light_direction), list(look.light_rgb))
         for robot, tint in zip(self.robots.values(), look.body_tints, strict=True):
             robot.set_body_tint(tint)
         yaw, pitch = look.camera_yaw_pitch_rad
@@ -637,7 +631,6 @@ class TrackingWorld:
         self.robots = {}
         self.scene = None
         self.obstacles = ()
-        self._obstacle_entities = []
 
 
 def _rgb_uint8(picture: np.ndarray) -> np.ndarray:
