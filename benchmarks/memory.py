@@ -2,7 +2,7 @@
 
 Runs ``--resets`` resets (each followed by one step) and then ``--steps`` steps (random
 actions, resets at episode ends) of the default env, in the obstacle setup's world by
-default so that every reset also replaces the obstacles with a new layout, and samples the process's RSS
+default so that every reset also builds a new scene for a new obstacle layout, and samples the process's RSS
 (``/proc/self/statm``). Growth is measured from the sample after ``--warmup`` resets
 (shader compilation and allocator pools settle first) to the end. Writes
 ``benchmarks/results/memory.json``; the goal is growth < 50 MB.
@@ -44,7 +44,7 @@ class MemoryCommand(OutputOptions):
     warmup: int = 200
     """resets before the baseline sample"""
     setup: SetupName = "obstacles"
-    """the setup whose world is reset (obstacles: every reset also replaces the obstacles)"""
+    """the setup whose world is reset (obstacles: every reset also builds a new scene for a new layout)"""
     out: Path = Path("benchmarks/results/memory.json")
     """the JSON file written"""
 

@@ -1,9 +1,11 @@
 """What editing a built scene costs every later camera frame: ``python -m benchmarks.scene_edits``.
 
-A randomised episode dresses the scene it has (a new floor, a new light) and an obstacle
-level swaps its obstacles, so the scenes of those levels are edited between episodes. On
-SAPIEN 3.0 some edits leave every later ``take_picture`` of the scene slower, for as long
-as the scene lives. This benchmark builds one env of ``--setup`` per edit below, applies
+A world could dress the scene it has for a new episode (a new floor, light or obstacles)
+instead of building a new one. On SAPIEN 3.0 some of those edits leave every later
+``take_picture`` of the scene slower, for as long as the scene lives, which is why
+:class:`pz_activetrack.world.TrackingWorld` builds a new scene for an episode with a new
+obstacle layout or randomised look. This benchmark builds one env of ``--setup`` (a setup
+whose scene lasts from episode to episode) per edit below, applies
 the edit once after the first reset, steps all of them with the same seeded random actions
 in alternating rounds, and reports per edit the wall and CPU time of the tracker camera's
 ``take_picture`` (the part of the frame spent on the stepping thread) and the env steps/s:
@@ -61,6 +63,10 @@ class SceneEditsCommand(OutputOptions):
         super().__post_init__()
         if self.setup not in setups.SETUPS:
             raise ConfigError(f"unknown setup {self.setup!r}; choose from {sorted(setups.SETUPS)}")
+        world = setups.get_setup(self.setup).world
+        if world.get("obstacle_field") is not None or world.get("randomization"):
+            raise ConfigError(f"setup {self.setup!r} builds a new scene for every episode, which drops the edit at "
+                              "its first reset; choose a setup without an obstacle field or randomisation")
         if self.round_steps < 1 or self.rounds < 1:
             raise ConfigError("need --round-steps and --rounds >= 1")
 

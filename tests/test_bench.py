@@ -14,6 +14,7 @@ from benchmarks.scheduling import main as scheduling_main
 from benchmarks.threads import main as threads_main
 from pz_activetrack import awake, mask_shader
 from pz_activetrack.awake import KEEP_AWAKE_ENV
+from pz_activetrack.exceptions import ConfigError
 from pz_activetrack.rendering import RENDER_AFFINITY_ENV
 
 
@@ -169,3 +170,9 @@ def test_scene_edits_benchmark_stops_when_an_edit_changes_the_picture(tmp_path, 
     with pytest.raises(RuntimeError, match="light_in_place"):
         scene_edits.measure(scene_edits.SceneEditsCommand(round_steps=10, rounds=1, quiet=True, out=out))
     assert not out.exists()
+
+
+def test_scene_edits_benchmark_refuses_setups_that_build_a_scene_per_episode(tmp_path):
+    for setup in ("obstacles", "crowd_test", "randomized_test"):
+        with pytest.raises(ConfigError, match="new scene for every episode"):
+            scene_edits.SceneEditsCommand(setup=setup, out=tmp_path / "edits.json")

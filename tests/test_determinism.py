@@ -37,9 +37,10 @@ def test_reset_reuses_scene_without_changing_episodes(closing):
 
 
 @pytest.mark.parametrize("setup", ["obstacles", "crowd_test"])
-def test_new_obstacle_layouts_in_a_used_scene_play_a_fresh_envs_episodes(setup, closing):
-    """A random obstacle field draws a new layout every reset, which replaces the obstacles in
-    the scene the env already has: each episode of a run is the one a fresh env plays."""
+def test_new_obstacle_layouts_in_a_used_env_play_a_fresh_envs_episodes(setup, closing):
+    """A random obstacle field draws a new layout every reset (and ``crowd_test`` a new look),
+    for which the env's world builds a new scene: each episode of a run is the one a fresh env
+    plays."""
     env = closing(setups.make_parallel_env(setup, action_type="continuous"))
     in_a_row = [rollout_digest("continuous", seed, 150, env=env) for seed in (2, 3, 4)]
     assert in_a_row == [rollout_digest("continuous", seed, 150, setup=setup) for seed in (2, 3, 4)]
