@@ -225,7 +225,7 @@ class TrackingWorld:
         floor.name = "floor"
         floor.add_component(body)
         self.scene.add_entity(floor)
-        if self._target_mask and self.robots:  # a floor laid after the scene's first build
+        if self._target_mask and self.robots:  # laid after _load_scene gave every body its mask level
             body.set_property(MASK_PROPERTY, 0)
         self._floor = floor
 
