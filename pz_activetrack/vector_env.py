@@ -256,57 +256,44 @@ class TrackingVectorEnv(VectorEnv):
         if env_ids is None:  # every env, in order: no ids to check
             if len(actions) != self.num_envs:
                 raise ValueError(f"need one action per env ({self.num_envs}), got {len(actions)}")
-            workers = range(len(self._bounds))
-            for w in workers:
-                self._check_free(w)
-            if self._fits_block(actions):
-                self._views.actions[:] = actions
-                for w in workers:
-                    self._conns[w].send_bytes(STEP)
-                    self._busy.add(w)
-            else:
-                for w in workers:
-                    self._conns[w].send(("step", actions[slice(*self._bounds[w])]))
-                    self._busy.add(w)
-            return
-        ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
-        if len(actions) != len(ids):
-            raise ValueError(f"need one action per env id ({len(ids)}), got {len(actions)}")
-        if len(np.unique(ids)) != len(ids) or ids.min(initial=0) < 0 or ids.max(initial=0) >= self.num_envs:
-            raise ValueError(f"env_ids must be distinct ids in [0, {self.num_envs}), got {ids.tolist()}")
-        position = np.full(self.num_envs, -1)
-        position[ids] = np.arange(len(ids))
-        workers = sorted(set(self._worker_of[ids].tolist()))
-        for w in workers:
-            start, stop = self._bounds[w]
-            if (position[start:stop] < 0).any():
-                raise ValueError(f"env_ids must name every env of a worker (worker {w}: envs {start}-{stop - 1})")
-            self._check_free(w)
-        through_block = self._fits_block(actions, len(ids))
-        for w in workers:
-            start, stop = self._bounds[w]
-            chosen = position[start:stop]
+            picks = {w: slice(start, stop) for w, (start, stop) in enumerate(self._bounds)}
+        else:
+            ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
+            if len(actions) != len(ids):
+                raise ValueError(f"need one action per env id ({len(ids)}), got {len(actions)}")
+            if len(np.unique(ids)) != len(ids) or ids.min(initial=0) < 0 or ids.max(initial=0) >= self.num_envs:
+                raise ValueError(f"env_ids must be distinct ids in [0, {self.num_envs}), got {ids.tolist()}")
+            position = np.full(self.num_envs, -1)
+            position[ids] = np.arange(len(ids))
+            picks = {}
+            for w in sorted(set(self._worker_of[ids].tolist())):
+                start, stop = self._bounds[w]
+                if (position[start:stop] < 0).any():
+                    raise ValueError(f"env_ids must name every env of a worker (worker {w}: envs {start}-{stop - 1})")
+                picks[w] = position[start:stop]
+        for w in picks:
+            if w in self._busy or w in self._ready:
+                start, stop = self._bounds[w]
+                raise EpisodeStateError(f"envs {start}-{stop - 1} are still stepping or not yet returned by recv()")
+        through_block = self._fits_block(actions)
+        for w, pick in picks.items():
             if through_block:
-                self._views.actions[start:stop] = actions[chosen]
+                self._views.actions[slice(*self._bounds[w])] = actions[pick]
                 self._conns[w].send_bytes(STEP)
             else:
-                local = actions[chosen] if isinstance(actions, np.ndarray) else [actions[k] for k in chosen]
+                local = actions[pick] if isinstance(actions, np.ndarray) or isinstance(pick, slice) else [
+                    actions[k] for k in pick]
                 self._conns[w].send(("step", local))
             self._busy.add(w)
 
-    def _check_free(self, w: int) -> None:
-        if w in self._busy or w in self._ready:
-            start, stop = self._bounds[w]
-            raise EpisodeStateError(f"envs {start}-{stop - 1} are still stepping or not yet returned by recv()")
-
-    def _fits_block(self, actions, count: int | None = None) -> bool:
-        """Whether ``actions`` can go through the shared block unchanged: an array of
-        ``count`` (default all) actions of the space's shape whose dtype casts to the
-        block's exactly, integers for a Discrete space and floats for a Box (anything else
-        goes to the worker as it is, where the env checks it as a single env would)."""
+    def _fits_block(self, actions) -> bool:
+        """Whether ``actions`` can go through the shared block unchanged: an array of actions
+        of the space's shape whose dtype casts to the block's exactly, integers for a Discrete
+        space and floats for a Box (anything else goes to the worker as it is, where the env
+        checks it as a single env would)."""
         block = self._views.actions
         return (isinstance(actions, np.ndarray) and actions.dtype.kind in self._action_kinds
-                and actions.shape == ((self.num_envs if count is None else count), *block.shape[1:])
+                and actions.shape[1:] == block.shape[1:] and actions.ndim == block.ndim
                 and np.can_cast(actions.dtype, block.dtype, "safe"))
 
     def recv(self):

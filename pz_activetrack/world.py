@@ -257,7 +257,7 @@ class TrackingWorld:
         if merged:
             self._add_obstacles_visual(obstacles)
 
-    def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> sapien.Entity:
+    def _add_obstacle(self, spec: ObstacleSpec, visual: bool = True) -> None:
         """A static obstacle: its collision shape, and its visual unless all obstacles
         are drawn as one mesh (:meth:`_add_obstacles_visual`)."""
         builder = self.scene.create_actor_builder()
@@ -277,9 +277,9 @@ class TrackingWorld:
         builder.set_initial_pose(
             sapien.Pose([x, y, sz / 2], [math.cos(spec.yaw_rad / 2), 0, 0, math.sin(spec.yaw_rad / 2)])
         )
-        return builder.build_static(name="obstacle")
+        builder.build_static(name="obstacle")
 
-    def _add_obstacles_visual(self, obstacles: tuple[ObstacleSpec, ...]) -> sapien.Entity:
+    def _add_obstacles_visual(self, obstacles: tuple[ObstacleSpec, ...]) -> None:
         """Every obstacle's visual as one shape (pz_activetrack.meshes): one draw per frame."""
         material = render.RenderMaterial(base_color=list(OBSTACLE_COLOR))
         body = render.RenderBodyComponent()
@@ -288,7 +288,6 @@ class TrackingWorld:
         entity.name = "obstacles_visual"
         entity.add_component(body)
         self.scene.add_entity(entity)
-        return entity
 
     # ------------------------------------------------------------------ episodes
     def reset(self, rng: np.random.Generator) -> None:
