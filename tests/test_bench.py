@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from benchmarks import lighting, scene_edits
+from benchmarks import lighting, phases, scene_edits
 from benchmarks.awake import main as awake_main
 from benchmarks.bench import known_part, main, split_part
 from benchmarks.scheduling import main as scheduling_main
@@ -176,3 +176,24 @@ def test_scene_edits_benchmark_refuses_setups_that_build_a_scene_per_episode(tmp
     for setup in ("obstacles", "crowd_test", "randomized_test"):
         with pytest.raises(ConfigError, match="new scene for every episode"):
             scene_edits.SceneEditsCommand(setup=setup, out=tmp_path / "edits.json")
+
+
+def test_phases_benchmark_accounts_for_the_step_and_the_frames_visuals(tmp_path):
+    out = tmp_path / "phases.json"
+    assert phases.main(["--setups", "setup2", "crowd_test", "--rounds", "1", "--round-steps", "120", "--warmup", "20",
+                        "--frames", "20", "--quiet", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    runs = {(r["setup"], r["mode"]): r for r in data["runs"]}
+    assert set(runs) == {(s, m) for s in ("setup2", "crowd_test") for m in phases.MODES}
+    for run in runs.values():
+        parts = run["ms_per_step"]
+        assert set(parts) == set(phases.PHASES) and all(v >= 0 for v in parts.values())
+        # the parts are the whole step: their sum is the wall time, less the loop's own overhead
+        assert 0.85 * run["wall_ms_per_step"] <= sum(parts.values()) <= 1.01 * run["wall_ms_per_step"]
+        assert parts["frame_wait"] > 0 and parts["actions_physics"] > 0
+    # a random tracker loses the target often; the crowd level rebuilds its scene at every reset
+    assert runs[("crowd_test", "random")]["ms_per_step"]["reset"] > runs[("crowd_test", "steered")]["ms_per_step"]["reset"]
+    frames = data["frame_ms"]
+    assert "without the distractors" in frames["crowd_test"] and "without the distractors" not in frames["setup2"]
+    assert all(ms > 0 for costs in frames.values() for ms in costs.values())
+

@@ -70,6 +70,8 @@ CASES = {
                                 "a_file is not a folder", {}),
     "memory: unknown setup": (["benchmarks.memory", "--setup", "nope"], "invalid choice 'nope'", {}),
     "threads: no steps": (["benchmarks.threads", "--steps", "0"], "--steps must be >= 1", {}),
+    "phases: no rounds": (["benchmarks.phases", "--rounds", "0"], "--rounds and --round-steps must be >= 1", {}),
+    "phases: unknown setup": (["benchmarks.phases", "--setups", "setup2", "nope"], "invalid choice 'nope'", {}),
     "privileged_reference: out is a folder": (["benchmarks.privileged_reference", "--out", "a_folder"],
                                               "it is a folder", {}),
     "demo: no Vulkan device": (["pz_activetrack.demo", "--max-cycles", "5", "--out", "dm"],
