@@ -102,7 +102,7 @@ class _StepClock:
         self.inner = env.unwrapped
         self.world = self.inner._world
         self.totals = dict.fromkeys(PHASES, 0.0)
-        self.steps = 0
+        self.steps = self.resets = 0
         self._marks: dict[str, float] = {}
         self._noise_s = self._read_s = 0.0
         self._wrap(self.inner, "begin_step", "begin")
@@ -151,7 +151,8 @@ class _StepClock:
         begin_wall = time.perf_counter()
         for i in range(steps):
             t0 = time.perf_counter()
-            if not env.agents:
+            ended = not env.agents
+            if ended:
                 _, self.infos = env.reset()
                 for controller in self.controllers.values():
                     controller.reset()
@@ -166,6 +167,7 @@ class _StepClock:
             t3 = time.perf_counter()
             if not record:
                 continue
+            self.resets += ended
             totals["reset"] += t1 - t0
             totals["caller"] += t2 - t1
             totals["wrapper"] += (t3 - t2) - (marks["finish_end"] - marks["begin"])
@@ -240,6 +242,7 @@ def measure(args: PhasesCommand) -> dict:
         steps = clock.steps
         runs.append({
             "setup": setup, "mode": mode, "steps": steps,
+            "resets": clock.resets,
             "env_steps_per_s": round(steps / walls[(setup, mode)], 1),
             "env_steps_per_s_rounds": [round(rate, 1) for rate in per_round[(setup, mode)]],
             "wall_ms_per_step": round(1e3 * walls[(setup, mode)] / steps, 4),

@@ -180,7 +180,7 @@ def test_scene_edits_benchmark_refuses_setups_that_build_a_scene_per_episode(tmp
 
 def test_phases_benchmark_accounts_for_the_step_and_the_frames_visuals(tmp_path):
     out = tmp_path / "phases.json"
-    assert phases.main(["--setups", "setup2", "crowd_test", "--rounds", "1", "--round-steps", "120", "--warmup", "20",
+    assert phases.main(["--setups", "setup2", "crowd_test", "--rounds", "1", "--round-steps", "200", "--warmup", "20",
                         "--frames", "20", "--quiet", "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     runs = {(r["setup"], r["mode"]): r for r in data["runs"]}
@@ -191,8 +191,10 @@ def test_phases_benchmark_accounts_for_the_step_and_the_frames_visuals(tmp_path)
         # the parts are the whole step: their sum is the wall time, less the loop's own overhead
         assert 0.85 * run["wall_ms_per_step"] <= sum(parts.values()) <= 1.01 * run["wall_ms_per_step"]
         assert parts["frame_wait"] > 0 and parts["actions_physics"] > 0
-    # a random tracker loses the target often; the crowd level rebuilds its scene at every reset
-    assert runs[("crowd_test", "random")]["ms_per_step"]["reset"] > runs[("crowd_test", "steered")]["ms_per_step"]["reset"]
+    # a random tracker loses the target within tens of steps; the crowd level builds a new scene
+    # for every episode: milliseconds a reset
+    crowd = runs[("crowd_test", "random")]
+    assert crowd["resets"] >= 1 and crowd["ms_per_step"]["reset"] * crowd["steps"] / crowd["resets"] > 1.0
     frames = data["frame_ms"]
     assert "without the distractors" in frames["crowd_test"] and "without the distractors" not in frames["setup2"]
     assert all(ms > 0 for costs in frames.values() for ms in costs.values())
