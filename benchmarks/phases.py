@@ -104,7 +104,10 @@ class _StepClock:
         self.totals = dict.fromkeys(PHASES, 0.0)
         self.steps = self.resets = 0
         self._marks: dict[str, float] = {}
-        self._noise_s = self._read_s = 0.0
+        self._sums = {"noise": 0.0, "read": 0.0}  # s in the world module's functions, this step
+        # installed in the world module while this clock runs (module docstring)
+        self._module_timers = {"camera_noise": self._summing(world_module.camera_noise, "noise"),
+                               "read_rgba": self._summing(world_module.read_rgba, "read")}
         self._wrap(self.inner, "begin_step", "begin")
         self._wrap(self.inner, "finish_step", None, "finish_end")
         self._wrap(self.world, "request_view", "request", "request_end")
@@ -129,25 +132,32 @@ class _StepClock:
 
         setattr(owner, name, timed)  # on this instance only
 
-    def noise(self, draw):
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            result = draw(*args, **kwargs)
-            self._noise_s += time.perf_counter() - start
-            return result
-        return timed
+    def _summing(self, function, slot: str):
+        """``function``, adding the time (s) of each call to ``self._sums[slot]``."""
+        sums = self._sums
 
-    def read(self, read_rgba):
         def timed(*args, **kwargs):
             start = time.perf_counter()
-            result = read_rgba(*args, **kwargs)
-            self._read_s += time.perf_counter() - start
+            result = function(*args, **kwargs)
+            sums[slot] += time.perf_counter() - start
             return result
+
         return timed
 
     def run(self, steps: int, record: bool = True) -> float:
-        """``steps`` env steps (resets included); returns their wall time (s)."""
-        env, marks, totals = self.env, self._marks, self.totals
+        """``steps`` env steps (resets included), with this clock's timers in the world module
+        for their duration; returns their wall time (s)."""
+        plain = {name: getattr(world_module, name) for name in self._module_timers}
+        for name, timer in self._module_timers.items():
+            setattr(world_module, name, timer)
+        try:
+            return self._run(steps, record)
+        finally:
+            for name, function in plain.items():
+                setattr(world_module, name, function)
+
+    def _run(self, steps: int, record: bool) -> float:
+        env, marks, totals, sums = self.env, self._marks, self.totals, self._sums
         begin_wall = time.perf_counter()
         for i in range(steps):
             t0 = time.perf_counter()
@@ -162,7 +172,7 @@ class _StepClock:
             else:
                 actions = {agent: self.pool[(i + 7 * k) % 1024] for k, agent in enumerate(env.agents)}
             t2 = time.perf_counter()
-            self._noise_s = self._read_s = 0.0
+            sums["noise"] = sums["read"] = 0.0
             self.infos = env.step(actions)[4]
             t3 = time.perf_counter()
             if not record:
@@ -172,10 +182,10 @@ class _StepClock:
             totals["caller"] += t2 - t1
             totals["wrapper"] += (t3 - t2) - (marks["finish_end"] - marks["begin"])
             totals["actions_physics"] += marks["request"] - marks["begin"]
-            totals["frame_submit"] += (marks["request_end"] - marks["request"]) - self._noise_s
-            totals["window"] += self._noise_s + (marks["read"] - marks["request_end"])
-            totals["frame_wait"] += self._read_s
-            totals["read_camera_model"] += (marks["read_end"] - marks["read"]) - self._read_s
+            totals["frame_submit"] += (marks["request_end"] - marks["request"]) - sums["noise"]
+            totals["window"] += sums["noise"] + (marks["read"] - marks["request_end"])
+            totals["frame_wait"] += sums["read"]
+            totals["read_camera_model"] += (marks["read_end"] - marks["read"]) - sums["read"]
             totals["finish"] += marks["finish_end"] - marks["read_end"]
         if record:
             self.steps += steps
@@ -222,19 +232,15 @@ def measure(args: PhasesCommand) -> dict:
     clocks = {(setup, mode): _StepClock(setups.make_env(setup), mode) for mode in MODES for setup in args.setups}
     walls = dict.fromkeys(clocks, 0.0)
     per_round: dict[tuple[str, str], list[float]] = {key: [] for key in clocks}
-    plain_noise, plain_read = world_module.camera_noise, world_module.read_rgba
     try:
         for clock in clocks.values():
-            world_module.camera_noise, world_module.read_rgba = clock.noise(plain_noise), clock.read(plain_read)
             clock.run(args.warmup, record=False)
         for _ in range(args.rounds):
             for key, clock in clocks.items():
-                world_module.camera_noise, world_module.read_rgba = clock.noise(plain_noise), clock.read(plain_read)
                 wall = clock.run(args.round_steps)
                 walls[key] += wall
                 per_round[key].append(args.round_steps / wall)
     finally:
-        world_module.camera_noise, world_module.read_rgba = plain_noise, plain_read
         for clock in clocks.values():
             clock.env.close()
     runs = []
