@@ -34,6 +34,7 @@ import numpy as np
 from pz_activetrack.cli import progress_bar
 from pz_activetrack.config import EnvConfig
 from pz_activetrack.exceptions import CheckpointError, ConfigError, RunNotFoundError
+from pz_activetrack.portable_inference import PortableActor
 from pz_activetrack.targets import TORCH_EXPORT_FILE, make_target, target_env_kwargs, target_label
 from pz_activetrack.torch_policy import TorchPolicy
 from train.envs import make_tracker_parallel_env
@@ -99,13 +100,13 @@ class _LearnedTracker:
         except Exception as exc:  # SB3 raises many kinds on a corrupt zip
             raise CheckpointError(f"{path} is not a readable tracker checkpoint ({type(exc).__name__}: {exc}); "
                                   "retrain it or restore it from trackers/") from exc
+        self.actor = PortableActor(self.model.policy)  # the same actions on every CPU
 
     def reset(self, seed=None) -> None:
         pass
 
     def act(self, observation):
-        action, _ = self.model.predict(observation, deterministic=True)
-        return action
+        return self.actor.act(observation)
 
 
 class _ExportedTracker(TorchPolicy):

@@ -20,6 +20,7 @@ from pathlib import Path
 from pz_activetrack.atomic import write_json_atomic, write_text_atomic
 from pz_activetrack.cli import progress_bar
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.portable_inference import inference_environment
 from train.runs import git_commit
 
 from .metrics import mean_ci95_t
@@ -204,7 +205,8 @@ def to_markdown(rows: list[dict], episodes: int, commit: str | None = None) -> s
 def write_tables(rows: list[dict], out: Path, episodes: int, run_info: dict | None = None) -> None:
     out.mkdir(parents=True, exist_ok=True)
     commit = git_commit()
-    info = {"episodes": episodes, **(run_info or {}), "commit": commit, "citation": CITATION}
+    info = {"episodes": episodes, **(run_info or {}), "commit": commit, "citation": CITATION,
+            "inference": inference_environment()}
     write_json_atomic(out / "tables.json", {**info, "rows": rows})
     write_text_atomic(out / "tables.md", to_markdown(rows, episodes, commit))
     write_text_atomic(out / "tables.csv", _csv(rows))

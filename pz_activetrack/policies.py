@@ -4,7 +4,9 @@
 >>> target = SB3Policy("runs/adversary/model.zip")              # deterministic by default
 >>> env = PolicyAgentWrapper(pz_activetrack.parallel_env(), "target_0", target)
 
-``SB3Policy`` follows the :class:`scripted_targets.Policy` protocol. The checkpoint is a
+``SB3Policy`` follows the :class:`scripted_targets.Policy` protocol. Its deterministic
+actions are computed in float64 (:mod:`pz_activetrack.portable_inference`), so that they
+are the same on every CPU. The checkpoint is a
 Stable-Baselines3 ``.zip`` (PPO by default; ``algo`` names another SB3 class). Image
 observations in (H, W, C) order are transposed by SB3 itself, as during training.
 """
@@ -44,6 +46,10 @@ class SB3Policy:
                 f"{self.path} is not a readable {algo} checkpoint ({type(exc).__name__}: {exc}); "
                 "it may be truncated or from another library: retrain or restore it"
             ) from exc
+        # torch comes with Stable-Baselines3 (the same optional dependency)
+        from .portable_inference import PortableActor
+
+        self._portable = PortableActor(self.model.policy)  # deterministic actions alike on every CPU
         for name, expected in (("observation", observation_space), ("action", action_space)):
             have = getattr(self.model, f"{name}_space")
             if expected is not None and not _same_space(have, expected):
@@ -54,7 +60,9 @@ class SB3Policy:
             self.model.set_random_seed(seed)
 
     def act(self, observation: Any) -> np.ndarray | int:
-        action, _ = self.model.predict(observation, deterministic=self.deterministic)
+        if self.deterministic:
+            return self._portable.act(observation)
+        action, _ = self.model.predict(observation, deterministic=False)
         if np.ndim(action) == 0:
             return int(action)
         return np.asarray(action, np.float32)

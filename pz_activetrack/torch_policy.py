@@ -44,6 +44,7 @@ from gymnasium import spaces
 from torch import nn
 
 from .exceptions import CheckpointError
+from .portable_inference import ACTION_DTYPE, COMPUTE_DTYPE
 from .targets import TORCH_EXPORT_FILE as WEIGHTS
 
 FORMAT = "pz-activetrack/torch-policy-v1"
@@ -188,18 +189,19 @@ class TorchPolicy:
 
     def __init__(self, path: str | Path) -> None:
         self.path = export_folder(path)
-        self.network = load_network(self.path)
+        # float64, so that the actions are the same on every CPU (pz_activetrack.portable_inference)
+        self.network = load_network(self.path).to(COMPUTE_DTYPE)
 
     def reset(self, seed: int | None = None) -> None:
         pass
 
     def act(self, observation: Any) -> np.ndarray | int:
         with torch.no_grad():
-            obs = torch.as_tensor(np.asarray(observation), dtype=torch.float32).unsqueeze(0)
+            obs = torch.as_tensor(np.asarray(observation), dtype=COMPUTE_DTYPE).unsqueeze(0)
             action = self.network.deterministic_action(obs)[0]
         if self.network.spec.action == "discrete":
             return int(action)
-        return action.numpy().astype(np.float32)
+        return action.numpy().astype(ACTION_DTYPE)
 
     def __repr__(self) -> str:
         return f"TorchPolicy({str(self.path)!r})"
