@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from pz_activetrack.cli import progress_bar
 from pz_activetrack.config import EnvConfig
@@ -52,7 +53,7 @@ BASELINES = ("random", "privileged", "passive", *VISUAL_ALGORITHMS)
 # EnvConfig fields that belong to the task an evaluation poses (the setup's world and
 # episode length, the target's limits and reward, rendering), not to the tracker.
 TASK_FIELDS = ("world", "max_cycles", "target_max_wheel_fraction", "target_reward", "target_reward_scale",
-               "render_mode", "render_size_px")
+               "target_observation", "render_mode", "render_size_px")
 
 
 def tracker_env_kwargs(spec: str, action_type: str = "discrete") -> tuple[dict, int]:
@@ -205,6 +206,9 @@ def _init_worker(args) -> None:
     # An initializer that raises makes the pool start a new worker, forever: keep the error
     # (no Vulkan device, a corrupt checkpoint) and raise it from the first task instead.
     global _WORKER, _WORKER_ERROR
+    # one thread per worker: a batch of one frame gains nothing from more, and several
+    # workers with several threads each oversubscribe the cores (10x slower actions)
+    torch.set_num_threads(1)
     try:
         _WORKER = EpisodeRunner(*args)
     except Exception as exc:
