@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 
 
 @dataclass
@@ -63,12 +64,6 @@ def mean_ci95(values) -> tuple[float, float | None]:
     return float(values.mean()), float(1.96 * values.std(ddof=1) / math.sqrt(values.size))
 
 
-# Two-sided 95 % quantiles of Student's t by degrees of freedom, for CIs over a few
-# training seeds (1.96, the normal quantile, would understate them).
-T_QUANTILE_95 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262,
-                 10: 2.228, 15: 2.131, 20: 2.086, 30: 2.042}
-
-
 def mean_ci95_t(values) -> tuple[float, float | None]:
     """Mean and 95 % CI half-width from Student's t (for a handful of values, e.g. the
     per-seed means of a tracker); None for one value."""
@@ -77,8 +72,7 @@ def mean_ci95_t(values) -> tuple[float, float | None]:
         raise ValueError("no values to aggregate")
     if values.size == 1:
         return float(values[0]), None
-    df = values.size - 1
-    quantile = T_QUANTILE_95[max(k for k in T_QUANTILE_95 if k <= df)] if df <= 30 else 1.96
+    quantile = stats.t.ppf(0.975, values.size - 1)  # 1.96, the normal quantile, would understate it
     return float(values.mean()), float(quantile * values.std(ddof=1) / math.sqrt(values.size))
 
 
@@ -92,3 +86,12 @@ def aggregate(episodes: list[dict]) -> dict:
         mean, ci = mean_ci95([float(e[key]) for e in episodes])
         out[name], out[name + "_ci95"] = mean, ci
     return out
+
+
+def wilson_ci95(successes: int, trials: int) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a rate ``successes / trials``: inside [0, 1] even
+    at a rate of 0 or 1, where the normal approximation collapses to a point or leaves it."""
+    if trials < 1 or not 0 <= successes <= trials:
+        raise ValueError(f"a rate needs 0 <= successes <= trials and trials >= 1, got {successes} of {trials}")
+    interval = stats.binomtest(int(successes), int(trials)).proportion_ci(0.95, method="wilson")
+    return float(interval.low), float(interval.high)

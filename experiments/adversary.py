@@ -9,10 +9,10 @@ Alternating rounds, each saved under ``OUT/round_<r>/``:
    (``PolicyAgentWrapper(env, "tracker_0", SB3Policy(tracker))`` -> SuperSuit -> SB3,
    the same pipeline as the trackers'). Round 1 starts from scratch, later rounds
    continue the previous target.
-2. ``tracker/``: the tracker trained against a mix of that frozen target and the
-   scripted setup-1 and setup-2 targets (``TrainConfig.target = "mix:..."``: one drawn
-   per episode), so that it resists the adversary without forgetting the paper's
-   setups: fine-tuned from the round's tracker (``tracker_init="continue"``,
+2. ``tracker/``: the tracker trained against a mix of that frozen target, the earlier
+   rounds' targets and the scripted targets (``scripted_mix``; ``TrainConfig.target =
+   "mix:..."``: one drawn per episode), so that it resists the adversaries without
+   forgetting the level's own targets: fine-tuned from the round's tracker (``tracker_init="continue"``,
    ``TrainConfig.init_from``) or trained anew with its configuration
    (``tracker_init="scratch"``; docs/adversarial.md compares the two).
 
@@ -99,6 +99,16 @@ class AdversaryConfig:
     near_distance_m: float = 0.6
     region_penalty_per_m: float = 1.0
     region_radius_m: float = 1.0
+    touch_penalty: float = 0.0
+    """per step touching the tracker: no pushing it, no pinning itself against its camera"""
+    hidden_reward: float = 0.0
+    """per step, times the blocked or out-of-view share of the tracker's sight lines to the target"""
+    scan_rays: int = 0
+    """rays of the target's scan of obstacles, walls and robots (EnvConfig.target_observation; 0: none)"""
+    scan_range_m: float = 1.0
+    """reach of each scan ray (m)"""
+    tracker_view: bool = False
+    """the target also observes the tracker's view of it (pixel share, visible fraction)"""
     # the target's PPO (SB3 defaults except n_steps = one episode, like the trackers')
     target_gamma: float = 0.99
     target_lr: float = 3e-4
@@ -137,8 +147,23 @@ class AdversaryConfig:
                               "far_penalty_per_m": self.far_penalty_per_m,
                               "near_distance_m": self.near_distance_m,
                               "region_penalty_per_m": self.region_penalty_per_m,
-                              "region_radius_m": self.region_radius_m},
+                              "region_radius_m": self.region_radius_m,
+                              "touch_penalty": self.touch_penalty, "hidden_reward": self.hidden_reward},
+            "target_observation": {"scan_rays": self.scan_rays, "scan_range_m": self.scan_range_m,
+                                   "tracker_view": self.tracker_view},
         }
+
+
+# The target's game in the cluttered worlds (crowd_train, obstacles): AdversaryConfig fields
+# over its defaults. A loss within 1 m counts as the target's (hidden behind an obstacle or
+# among look-alikes, not outrun: at 0.6 of the wheel limit it cannot outrun the tracker);
+# it may roam the 1.5 m disc the obstacles fill; every step touching the tracker costs more
+# than a tracked step, so pushing the tracker or pinning itself to its camera never pays;
+# half-hidden steps earn up to 0.3, less than a tracked step costs (the dense way to a loss);
+# it sees 16 rays of 1 m (obstacles, walls, robots) and the tracker's view of it.
+CLUTTER_GAME: dict[str, Any] = {"near_distance_m": 1.0, "region_radius_m": 1.5, "touch_penalty": 1.0,
+                                "hidden_reward": 0.3,
+                                "scan_rays": 16, "scan_range_m": 1.0, "tracker_view": True}
 
 
 @dataclass
@@ -198,12 +223,14 @@ def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path 
     return out / "model.zip"
 
 
-def harden_tracker(cfg: AdversaryConfig, tracker: str, target_model: Path, out: Path, seed: int = 0,
+def harden_tracker(cfg: AdversaryConfig, tracker: str, target_models: list[Path], out: Path, seed: int = 0,
                    progress: bool = True) -> Path:
     """Fine-tune ``tracker`` (or, with ``tracker_init="scratch"``, train a new one of its
-    configuration) against the mix of ``target_model`` and the scripted targets."""
+    configuration) against the mix of ``target_models`` (this round's and the earlier
+    rounds': a tracker that beats only the newest target would forget the older ones) and
+    the scripted targets."""
     base = train_config(tracker)
-    mix = "mix:" + ",".join([str(target_model), *cfg.scripted_mix])
+    mix = "mix:" + ",".join([*map(str, target_models), *cfg.scripted_mix])
     overrides = {**base.get("env_overrides", {}), "target_max_wheel_fraction": cfg.target_max_wheel_fraction}
     tcfg = TrainConfig.from_dict({**base, "setup": cfg.setup, "timesteps": cfg.tracker_timesteps, "seed": seed,
                                   "env_overrides": overrides, "target": mix,
@@ -226,6 +253,7 @@ def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> 
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / "adversary_config.json", dataclasses.asdict(cfg))
     tracker, target, rounds = cfg.tracker, None, []
+    targets: list[Path] = []  # every round's target so far
     for r in range(1, cfg.rounds + 1):
         folder = out / f"round_{r}"
         if (folder / "target" / "model.zip").exists() and (folder / "tracker" / "model.zip").exists():
@@ -239,9 +267,10 @@ def run_rounds(cfg: AdversaryConfig, out: str | Path, progress: bool = True) -> 
                                       progress=progress)
             shutil.rmtree(folder / "tracker", ignore_errors=True)
             if cfg.tracker_timesteps:
-                harden_tracker(cfg, tracker, target, folder / "tracker", seed=cfg.seed + 1000 * r + 1,
+                harden_tracker(cfg, tracker, [*targets, target], folder / "tracker", seed=cfg.seed + 1000 * r + 1,
                                progress=progress)
                 tracker = str(folder / "tracker")
+        targets.append(target)
         rounds.append({"round": r, "target": str(target), "tracker": tracker})
         write_json_atomic(out / "rounds.json", {"rounds": rounds})
     return {"rounds": rounds}

@@ -39,6 +39,7 @@ RobotAppearance = Literal["coloured", "epuck"]
 RENDER_MODES: tuple[str, ...] = ("rgb_array", "human")
 IMAGE_DTYPES: tuple[str, ...] = ("uint8", "float32")
 ASSIGNMENTS: tuple[str, ...] = ("fixed", "coverage")
+MAX_SCAN_RAYS = 64  # rays of a target's scan (TargetObservationConfig)
 MAX_TEAM_SIZE = 8  # trackers or targets; one camera per tracker, a mask level per target
 IMAGE_LAYOUTS: tuple[str, ...] = ("hwc", "chw")
 
@@ -329,14 +330,57 @@ class TargetRewardConfig:
     # per step and per metre that the target is farther than region_radius_m from its start
     region_penalty_per_m: float = 0.0
     region_radius_m: float = 1.0
+    # per step that the target touches a tracker: a target may dodge and hide, not push the
+    # tracker away or pin itself against its camera
+    touch_penalty: float = 0.0
+    # per step, times the share of the tracker's sight lines to the target that are blocked
+    # or out of view (1 - target_visible_fraction): a loss takes the target's pixels under
+    # 8 in one step, which a target rarely stumbles on; half-hidden steps lead there and
+    # are common, so this dense term shows the way to an escape
+    hidden_reward: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("tracked_step_penalty", "lost_bonus", "far_penalty_per_m", "region_penalty_per_m"):
+        for name in ("tracked_step_penalty", "lost_bonus", "far_penalty_per_m", "region_penalty_per_m",
+                     "touch_penalty", "hidden_reward"):
             value = getattr(self, name)
             _require(isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
                      f"TargetRewardConfig.{name} must be a finite number >= 0, got {value!r}")
         _positive(self, "near_distance_m", "region_radius_m")
         _choice(self, "zero_sum_with", ("tracker", "negative"))
+
+
+@dataclass(frozen=True)
+class TargetObservationConfig:
+    """What a target observes beyond the 15-vector (ours; the paper's target is scripted).
+
+    Both parts are off by default, so the default observation is the 15-vector and every
+    recorded episode replays. The layout (:mod:`scripted_targets.observation`) appends,
+    after index 14:
+
+    * ``scan_rays`` pairs ``(proximity, robot)``, one per ray: rays cast from the target's
+      rim at the IR sensors' height, evenly spaced, the first straight ahead, then
+      counter-clockwise; ``proximity = 1 - d / scan_range_m`` to the first surface
+      (obstacle, wall or robot; 0: nothing within range) and ``robot`` 1 where that
+      surface is a robot (tracker or distractor), else 0. Obstacles that break the line of
+      sight and look-alikes to hide among are what a target needs to escape, and the
+      8 IR sensors reach 7 cm only.
+    * with ``tracker_view``, two numbers: the tracker's view of the target,
+      ``log(1 + target_pixels) / log(1 + H * W)`` and ``target_visible_fraction`` (both
+      in [0, 1], from the frame of the same step): AD-VAT's target is tracker-aware.
+    """
+
+    scan_rays: int = 0
+    scan_range_m: float = 1.0  # beyond the ~0.5 m between obstacles on the crowded levels
+    tracker_view: bool = False
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.scan_rays, int) and not isinstance(self.scan_rays, bool) and 0 <= self.scan_rays
+                 <= MAX_SCAN_RAYS,
+                 f"TargetObservationConfig.scan_rays must be an integer in [0, {MAX_SCAN_RAYS}], "
+                 f"got {self.scan_rays!r}")
+        _positive(self, "scan_range_m")
+        _require(isinstance(self.tracker_view, bool),
+                 f"TargetObservationConfig.tracker_view must be True or False, got {self.tracker_view!r}")
 
 
 @dataclass(frozen=True)
@@ -367,6 +411,8 @@ class EnvConfig:
     # The target's reward is target_reward_scale * tracker reward: -1 is zero-sum.
     target_reward_scale: float = -1.0
     target_reward: TargetRewardConfig = field(default_factory=TargetRewardConfig)  # shaping, zero by default
+    # the target's observation beyond the 15-vector (a scan, the tracker's view); off by default
+    target_observation: TargetObservationConfig = field(default_factory=TargetObservationConfig)
     # The target's wheel speeds are limited to this fraction of the e-puck's limit: its
     # action space is Box(-f, f). 1 = an e-puck like the tracker; learned adversaries use
     # 0.6, the scripted targets' top speed (scripted_targets.DEFAULT_SPEED_RANGE), so they
@@ -430,7 +476,7 @@ class EnvConfig:
             f"EnvConfig.render_mode must be None or one of {RENDER_MODES}, got {self.render_mode!r}",
         )
         for name, cls in (("epuck", EpuckSpec), ("camera", CameraConfig), ("world", WorldConfig),
-                          ("target_reward", TargetRewardConfig)):
+                          ("target_reward", TargetRewardConfig), ("target_observation", TargetObservationConfig)):
             _require(
                 isinstance(getattr(self, name), cls),
                 f"EnvConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}",
@@ -465,7 +511,7 @@ class EnvConfig:
         if not isinstance(base, cls):
             raise UnknownOptionError(f"config must be an EnvConfig, got {type(base).__name__}")
         nested = {"epuck": EpuckSpec, "camera": CameraConfig, "world": WorldConfig,
-                  "target_reward": TargetRewardConfig}
+                  "target_reward": TargetRewardConfig, "target_observation": TargetObservationConfig}
         _check_names(cls, kwargs)
         updates: dict[str, Any] = {}
         for name, value in kwargs.items():
@@ -502,7 +548,8 @@ class EnvConfig:
 
 
 _NESTED: dict[str, type] = {"epuck": EpuckSpec, "camera": CameraConfig, "world": WorldConfig,
-                            "target_reward": TargetRewardConfig, "obstacle_field": ObstacleField,
+                            "target_reward": TargetRewardConfig, "target_observation": TargetObservationConfig,
+                            "obstacle_field": ObstacleField,
                             "randomization": RandomizationConfig}
 
 

@@ -52,6 +52,19 @@ Box actions must have shape (2,) and be finite. Values outside [-1, 1] are **rej
   The IR sensors point 10, 45, 90, 150 deg to the right, then 150, 90, 45, 10 deg to
   the left of the heading, like the real robot's ps0..ps7.
 
+  ``target_observation`` (:class:`pz_activetrack.config.TargetObservationConfig`, off by
+  default) appends what a target needs to escape in clutter:
+
+  | index | observation | unit / range |
+  |-------|-------------|--------------|
+  | 15 + 2i | ray i of N = ``scan_rays`` (ray 0 ahead, then every 2 pi / N counter-clockwise): 1 - d / range | [0, 1] |
+  | 16 + 2i | 1 if ray i hits a robot (tracker or distractor), else 0 | {0, 1} |
+  | 15 + 2N | with ``tracker_view``: log(1 + target pixels) / log(1 + 64 * 64), the tracker's frame | [0, 1] |
+  | 16 + 2N | with ``tracker_view``: the tracker's ``target_visible_fraction`` | [0, 1] |
+
+  with d the distance to the first obstacle, wall or robot along the ray, range =
+  ``scan_range_m`` (1 m) and 0 when nothing is within range.
+
 ## Rewards
 
 From the distance error ``e_d = |d - s|`` (m) and the angular error ``e_a`` (rad,
@@ -283,6 +296,7 @@ class ActiveTrackingEnv(ParallelEnv):
         target_obs = {target: self._target_observation(target, self._nearest_tracker_geometry(target, pairs))
                       for target in self.targets}
         views = self._read_views()
+        self._add_tracker_view(target_obs, self.trackers, views, visible)
         observations, infos = {}, {}
         for tracker, geometry in pairs.items():
             observations[tracker] = self._image(views[tracker].image)
@@ -347,6 +361,7 @@ class ActiveTrackingEnv(ParallelEnv):
             self._distractor_obs[name] = self._anchored_observation(name)
         visible = self._visible_fractions(trackers)
         views = self._read_views()
+        self._add_tracker_view(target_obs, trackers, views, visible)
         lost = self._lost(trackers, views)
         out_of_time = self._step >= self.config.max_cycles
         rewards = {tracker: float(terms[tracker].total) for tracker in trackers}
@@ -362,7 +377,8 @@ class ActiveTrackingEnv(ParallelEnv):
             ended = all(lost[t] for t in followers) if followers else no_tracker_left
             if followers:
                 total, zero_sum = self._target_reward(target, float(np.mean([rewards[t] for t in followers])),
-                                                      ended, pairs[reporter], self._errors[reporter])
+                                                      ended, pairs[reporter], self._errors[reporter],
+                                                      visible[reporter])
             else:  # no tracker follows it (more targets than trackers): nothing to win or lose
                 total = zero_sum = 0.0
             rewards[target] = total
@@ -464,7 +480,7 @@ class ActiveTrackingEnv(ParallelEnv):
         return min(geometries, key=lambda g: g.distance_m)
 
     def _target_reward(self, target: str, tracker_reward: float, lost: bool, geometry,
-                       errors: tuple[float, float]) -> tuple[float, float]:
+                       errors: tuple[float, float], visible_fraction: float) -> tuple[float, float]:
         """(reward, its zero-sum part) of a target (:func:`rewards.target_reward`)."""
         offset = 0.0  # the distance from the start only matters with a region penalty
         if self.config.target_reward.region_penalty_per_m:
@@ -472,8 +488,11 @@ class ActiveTrackingEnv(ParallelEnv):
             sx, sy = self._target_start_xy[target]
             offset = math.hypot(x - sx, y - sy)
         steps_left = self.config.max_cycles - self._step
+        touching = bool(self.config.target_reward.touch_penalty) and any(
+            self._world.touching(target, tracker) for tracker in self.trackers)
         total = target_reward(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
-                              *errors, lost, geometry.distance_m, offset, steps_left=steps_left)
+                              *errors, lost, geometry.distance_m, offset, steps_left=steps_left, touching=touching,
+                              visible_fraction=visible_fraction)
         return total, target_zero_sum(self.config.target_reward, self.config.target_reward_scale, tracker_reward,
                                       *errors)
 
@@ -514,8 +533,31 @@ class ActiveTrackingEnv(ParallelEnv):
         obs[layout.TRACKER_XY] = np.clip(geometry.tracker_in_target, -high, high)
         obs[layout.RELATIVE_HEADING] = (np.cos(geometry.relative_heading_rad), np.sin(geometry.relative_heading_rad))
         obs[layout.PROGRESS] = self._step / self.config.max_cycles
-        obs[layout.IR] = self._world.ir_readings(target)
+        n_ir = len(self.config.epuck.ir_sensor_angles_rad)
+        obs[layout.IR_START:layout.IR_START + n_ir] = self._world.ir_readings(target)
+        extra = self.config.target_observation
+        if extra.scan_rays:
+            obs[layout.scan_slice(n_ir, extra.scan_rays)] = self._world.scan(target, extra.scan_rays,
+                                                                             extra.scan_range_m)
+        if extra.tracker_view:
+            obs[layout.tracker_view_slice(n_ir, extra.scan_rays)] = 0.0  # filled from the frame (_add_tracker_view)
         return obs
+
+    def _add_tracker_view(self, target_obs: dict[str, np.ndarray], trackers: list[str], views, visible) -> None:
+        """The tracker's view of each target (``TargetObservationConfig.tracker_view``),
+        from the frames of this step: known only once they are read."""
+        extra = self.config.target_observation
+        if not extra.tracker_view:
+            return
+        height, width = self.config.camera.height_px, self.config.camera.width_px
+        where = target_obs_layout.tracker_view_slice(len(self.config.epuck.ir_sensor_angles_rad), extra.scan_rays)
+        for target, obs in target_obs.items():
+            followers = [t for t in self._assignment.followers[target] if t in trackers]
+            if not followers:
+                continue
+            reporter = self._assignment.reporter(target, trackers)
+            pixels = views[reporter].target_pixels[self._assignment.index_of[target]]
+            obs[where] = (math.log1p(pixels) / math.log1p(height * width), visible[reporter])
 
     def _anchored_observation(self, name: str) -> np.ndarray:
         """A distractor's observation: the target's layout about itself, with the target
@@ -531,7 +573,8 @@ class ActiveTrackingEnv(ParallelEnv):
         obs[layout.ANCHOR_XY] = (c * (ax - x) + s * (ay - y), -s * (ax - x) + c * (ay - y))
         obs[layout.ANCHOR_HEADING] = (math.cos(ayaw - yaw), math.sin(ayaw - yaw))
         obs[layout.PROGRESS] = self._step / self.config.max_cycles
-        obs[layout.IR] = self._world.ir_readings(name)
+        n_ir = len(self.config.epuck.ir_sensor_angles_rad)
+        obs[layout.IR_START:layout.IR_START + n_ir] = self._world.ir_readings(name)
         return obs
 
     def _wheel_speeds(self, actions: Any) -> dict[str, tuple[float, float]]:
@@ -674,7 +717,9 @@ INFO_FIELDS: dict[str, type] = {
 
 def _target_observation_space(config: EnvConfig) -> spaces.Box:
     layout = target_obs_layout
-    size = layout.target_observation_size(len(config.epuck.ir_sensor_angles_rad))
+    extra = config.target_observation
+    size = layout.target_observation_size(len(config.epuck.ir_sensor_angles_rad), extra.scan_rays,
+                                          extra.tracker_view)
     low, high = np.zeros(size, np.float32), np.ones(size, np.float32)
     reach = 1.5 * config.world.arena_size_m  # beyond any distance inside the arena
     low[layout.WHEELS] = -1.0

@@ -96,7 +96,7 @@ def target_zero_sum(shaping: TargetRewardConfig, scale: float, tracker_reward: f
 
 def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: float, distance_error_m: float,
                   angle_error_rad: float, lost: bool, distance_m: float, offset_from_start_m: float,
-                  steps_left: int = 0) -> float:
+                  steps_left: int = 0, touching: bool = False, visible_fraction: float = 1.0) -> float:
     """The target's reward for one step (ours, AD-VAT's partial zero-sum idea)::
 
         scale * r                                                 (zero-sum at scale = -1)
@@ -105,10 +105,14 @@ def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: flo
         - tracked_step_penalty * steps_left  if it lost it this step and d > near
         - far_penalty_per_m    * max(0, d - near)                 (no hiding by distance)
         - region_penalty_per_m * max(0, |p - p_start| - radius)  (no running away)
+        - touch_penalty                      if it touches a tracker   (no pushing)
+        + hidden_reward * (1 - v)                                 (out of sight, step by step)
 
     with ``r`` the tracker's reward, or ``-(e_d + e_a)`` when ``zero_sum_with ==
     "negative"``, ``d`` the tracker-target distance (m), ``p`` the target's position (m)
-    and ``steps_left`` the steps the episode would still have had (``max_cycles - t``).
+    ``steps_left`` the steps the episode would still have had (``max_cycles - t``) and ``v``
+    the tracker's ``target_visible_fraction`` (the share of sight lines to the target that
+    are in view and unobstructed).
     """
     zero_sum = tracker_reward if shaping.zero_sum_with == "tracker" else -(distance_error_m + angle_error_rad)
     reward = scale * zero_sum - shaping.tracked_step_penalty  # = target_zero_sum(...) - penalty
@@ -118,4 +122,7 @@ def target_reward(shaping: TargetRewardConfig, scale: float, tracker_reward: flo
         reward -= shaping.tracked_step_penalty * steps_left
     reward -= shaping.far_penalty_per_m * max(0.0, distance_m - shaping.near_distance_m)
     reward -= shaping.region_penalty_per_m * max(0.0, offset_from_start_m - shaping.region_radius_m)
+    if touching:
+        reward -= shaping.touch_penalty
+    reward += shaping.hidden_reward * (1.0 - visible_fraction)
     return float(reward)

@@ -571,6 +571,27 @@ class TrackingWorld:
                 readings[i] = max(0.0, 1.0 - hit.distance / spec.ir_range_m)
         return readings
 
+    def scan(self, name: str, rays: int, range_m: float) -> np.ndarray:
+        """A ring of ``rays`` rays from the robot's rim at the IR sensors' height, the first
+        along its heading, then counter-clockwise: ``(proximity, robot)`` per ray, flattened,
+        with ``proximity = 1 - distance / range_m`` to the first surface (0: none within
+        ``range_m``) and ``robot`` 1 where that surface belongs to another robot
+        (:class:`pz_activetrack.config.TargetObservationConfig`)."""
+        spec = self.config.epuck
+        x, y, yaw = self.pose(name)
+        out = np.zeros(2 * rays, np.float32)
+        start = spec.body_radius_m + 1e-4
+        system = self.scene.physx_system
+        for i in range(rays):
+            angle = yaw + 2.0 * math.pi * i / rays
+            d = np.array([math.cos(angle), math.sin(angle), 0.0], np.float32)
+            origin = np.array([x + start * d[0], y + start * d[1], spec.ir_height_m], np.float32)
+            hit = system.raycast(origin, d, range_m)
+            if hit is not None:
+                out[2 * i] = max(0.0, 1.0 - hit.distance / range_m)
+                out[2 * i + 1] = float(hit.component.entity.name in self.robots)
+        return out
+
     def _nothing_within(self, name: str, x: float, y: float, reach_m: float) -> bool:
         """True when no collider (wall, other robot, obstacle) can come within ``reach_m``
         of the point (x, y): a conservative test on bounding circles. Only a shortcut (the

@@ -12,6 +12,16 @@ policy needs nothing of the simulator; the environment builds its observations f
 | ``PROGRESS`` 6 | step index / max_cycles | [0, 1] |
 | ``IR`` 7-14 | IR proximity ps0..ps7: 1 - distance / range to the nearest surface (0: none) | [0, 1] |
 
+Optional parts follow the IR readings (``EnvConfig.target_observation``, off by default):
+
+| slice | entries | unit / range |
+|-------|---------|--------------|
+| :func:`scan_slice` 15 .. 14+2N | per ray i of N: 1 - d / ``scan_range_m``, then 1 if it hits a robot | [0, 1] |
+| :func:`tracker_view_slice` next 2 | log(1 + target pixels) / log(1 + H W), visible fraction | [0, 1] |
+
+with N = ``scan_rays`` (ray 0 straight ahead, then every 2 pi / N counter-clockwise) and
+d the distance to the first surface along the ray (proximity 0: nothing within range).
+
 A distractor (an extra e-puck driven by a scripted policy, see
 :class:`scripted_targets.Wander`) observes the same layout about itself, with the
 *target* in place of the tracker (``ANCHOR_XY`` and ``ANCHOR_HEADING`` name the slices
@@ -33,5 +43,21 @@ ANCHOR_XY = TRACKER_XY  # the tracker for the target, the target for a distracto
 ANCHOR_HEADING = RELATIVE_HEADING
 
 
-def target_observation_size(n_ir_sensors: int) -> int:
-    return IR_START + n_ir_sensors
+SCAN_VALUES_PER_RAY = 2  # (proximity, robot flag)
+TRACKER_VIEW_SIZE = 2  # (log pixel share, visible fraction)
+
+
+def target_observation_size(n_ir_sensors: int, scan_rays: int = 0, tracker_view: bool = False) -> int:
+    return IR_START + n_ir_sensors + SCAN_VALUES_PER_RAY * scan_rays + (TRACKER_VIEW_SIZE if tracker_view else 0)
+
+
+def scan_slice(n_ir_sensors: int, scan_rays: int) -> slice:
+    """The scan's entries: ``(proximity, robot)`` of ray ``i`` at ``start + 2i``, ``start + 2i + 1``."""
+    start = IR_START + n_ir_sensors
+    return slice(start, start + SCAN_VALUES_PER_RAY * scan_rays)
+
+
+def tracker_view_slice(n_ir_sensors: int, scan_rays: int) -> slice:
+    """The tracker's view of the target: (log pixel share, visible fraction)."""
+    start = scan_slice(n_ir_sensors, scan_rays).stop
+    return slice(start, start + TRACKER_VIEW_SIZE)
