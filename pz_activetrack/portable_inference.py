@@ -21,7 +21,6 @@ saved model is run.
 
 from __future__ import annotations
 
-import copy
 import os
 import platform
 from typing import Any
@@ -48,7 +47,11 @@ class PortableActor:
     def __init__(self, policy) -> None:
         if not isinstance(policy.action_space, (spaces.Discrete, spaces.Box)):
             raise TypeError(f"PortableActor runs Discrete and Box policies, not {policy.action_space}")
-        self.policy = copy.deepcopy(policy).to(COMPUTE_DTYPE).eval()
+        # a new policy from the constructor and the weights, as SB3's own load does: a deep copy
+        # fails on a gSDE policy, whose exploration matrices are tensors of the autograd graph
+        clone = type(policy)(**policy._get_constructor_parameters())
+        clone.load_state_dict(policy.state_dict())
+        self.policy = clone.to(COMPUTE_DTYPE).eval()
         self.observation_space = policy.observation_space
         self.action_space = policy.action_space
         self._image = _is_image(self.observation_space) and getattr(policy, "normalize_images", True)

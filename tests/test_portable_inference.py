@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from pz_activetrack import setups
+from pz_activetrack.policies import SB3Policy
 from pz_activetrack.portable_inference import PortableActor, inference_environment
 from train.ppo import TrackerPPO
 
@@ -79,3 +80,19 @@ def test_inference_environment_names_the_settings(monkeypatch):
     assert record["actor_dtype"] == "float64"
     assert record["kernel_variables"]["MKL_CBWR"] == "COMPATIBLE"
     assert record["torch_cpu_capability"] in ("DEFAULT", "VSX", "ZVECTOR", "AVX2", "AVX512", "SVE256")
+
+
+def test_a_gsde_target_runs_in_float64_with_sb3s_actions():
+    """The shipped adversary explores with gSDE, whose policy holds autograd tensors that a
+    deep copy refuses: the float64 actor is rebuilt from the constructor and the weights."""
+    policy = SB3Policy(ROOT / "targets" / "adversary_discrete_negative" / "model.zip")
+    assert policy.model.policy.use_sde
+    env = setups.make_parallel_env("setup1", target_max_wheel_fraction=0.6, lost_min_pixels=0)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        target_obs = obs["target_0"] + rng.normal(0, 0.05, obs["target_0"].shape).astype(np.float32)
+        np.testing.assert_allclose(policy.act(target_obs), policy.model.predict(target_obs, deterministic=True)[0],
+                                   atol=1e-5)
+        obs, *_ = env.step({"tracker_0": 12, "target_0": policy.act(obs["target_0"])})
+    env.close()
