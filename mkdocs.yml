@@ -26,6 +26,7 @@ nav:
   - Teams: teams.md
   - Training: training.md
   - Evaluation: evaluation.md
+  - Benchmark: benchmark.md
   - Results: results.md
   - Learned and adversarial targets: adversarial.md
   - MARL libraries: marl.md

@@ -1,12 +1,15 @@
 """``python -m eval``: evaluate trackers (``run``), reproduce the paper's tables
-(``tables``), play every tracker against every target (``matrix``), or the newcomer's
-quick look at the shipped trackers (``demo``). Examples::
+(``tables``), play every tracker against every target (``matrix``), the newcomer's
+quick look at the shipped trackers (``demo``), or score a tracker on the benchmark
+protocol (``benchmark``, ``compare``, ``leaderboard``: docs/benchmark.md). Examples::
 
     python -m eval run --tracker setup1_discrete_td --setup setup2 --videos 2 --out results/td_setup2
     python -m eval run --tracker passive --setup obstacles --target runs/adversary/model.zip
     python -m eval tables --episodes 100 --processes 2 --out results/tables
     python -m eval matrix --trackers trackers/setup1_discrete_td passive --targets setup1 setup2 targets/adversary
     python -m eval demo
+    python -m eval benchmark --tracker setup1_discrete_td --out results/benchmark/setup1_discrete_td
+    python -m eval compare results/benchmark/setup1_discrete_td results/benchmark/privileged
 
 A bare tracker or target name (``setup1_discrete_td``) names a shipped one, found through
 :mod:`pz_activetrack.home`. What can be checked (the output folder, every tracker and
@@ -25,7 +28,7 @@ import tyro
 
 from pz_activetrack import home
 from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, run_main
+from pz_activetrack.cli import OutputOptions, check_writable, check_writable_file, info, parse, run_main
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
 from pz_activetrack.setups import LADDER, SETUPS, TEAMS
 from pz_activetrack.targets import make_target, target_env_kwargs, target_label
@@ -33,10 +36,12 @@ from train.config import ActionTypeName, SetupName
 from train.runs import git_commit
 
 from .baselines import VISUAL_ALGORITHMS
+from .benchmark import run_benchmark
 from .matrix import build_matrix
 from .matrix import to_markdown as matrix_markdown
 from .plots import plot_errors, plot_trajectory
 from .runner import BASELINES, EVAL_SEED_START, evaluate, learned_tracker_model, training_setup
+from .scorecard import compare, leaderboard, load_card
 from .tables import REWARDS, TABLES, build_tables, to_markdown
 from .teams import build_team_table
 from .teams import to_markdown as team_markdown
@@ -49,7 +54,8 @@ DEMO_ROWS = (*REWARDS, "random", "privileged", "passive")
 LADDER_BASELINES = ("random", "privileged", "passive", "csrt")
 DESCRIPTION = ("Evaluate trackers with the paper's metrics: run (one tracker, one setup or target), tables (the "
                "paper's Tables II-VI), matrix (trackers x targets), ladder (trackers x the ladder's levels), demo "
-               "(the shipped setup-1 trackers).")
+               "(the shipped setup-1 trackers); benchmark (a score card on protocol v1), compare (two score cards), "
+               "leaderboard (a table of score cards).")
 TableName = Literal[tuple(TABLES)]  # type: ignore[valid-type]
 TableRowName = Literal[(*REWARDS, *BASELINES)]  # type: ignore[valid-type]
 TeamSetupName = Literal[tuple(TEAMS)]  # type: ignore[valid-type]
@@ -216,9 +222,66 @@ class Demo(Episodes):
     """output folder"""
 
 
+@dataclass(frozen=True)
+class Benchmark(OutputOptions):
+    """Score a tracker on the benchmark protocol v1 (every level, 100 episodes each, the evaluation seeds):
+    OUT/scorecard.json, scorecard.md and plots (docs/benchmark.md)."""
+
+    tracker: str = field(kw_only=True)
+    """a shipped tracker's NAME, a run folder, a model.zip, a torch export, a baseline (random, privileged,
+    passive, csrt, kcf) or module:Class"""
+    out: Path = field(kw_only=True)
+    """output folder; levels already there (same tracker, level, seeds) are kept"""
+    episodes: int | None = None
+    """episodes per level (None: the protocol's 100); cards compare only with cards of the same count"""
+    quick: tyro.conf.FlagCreatePairsOff[bool] = False
+    """3 episodes per level, for development: the card is marked quick and compares with none"""
+    processes: int = 1
+    """worker processes (the results do not depend on it)"""
+    action_type: ActionTypeName = "continuous"
+    """action space of a baseline (learned trackers and module:Class trackers choose their own)"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.episodes is not None and self.episodes < 1:
+            raise ConfigError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.processes < 1:
+            raise ConfigError(f"--processes must be >= 1, got {self.processes}")
+        if self.quick and self.episodes is not None:
+            raise ConfigError("--quick plays 3 episodes a level; it takes no --episodes")
+
+
+@dataclass(frozen=True)
+class Compare(OutputOptions):
+    """The probability that tracker A beats tracker B (two score cards of the same protocol, seeds and levels)."""
+
+    cards: tyro.conf.Positional[tuple[Path, Path]] = field(kw_only=True)
+    """A and B: score-card folders or scorecard.json files"""
+    out: Path | None = None
+    """JSON file for the comparison (None: printed only)"""
+
+
+@dataclass(frozen=True)
+class LeaderboardCommand(OutputOptions):
+    """A Markdown table of score cards (same protocol, seeds and levels, no --quick ones) and its plots."""
+
+    cards: tyro.conf.Positional[tuple[Path, ...]] = field(kw_only=True)
+    """score-card folders or scorecard.json files"""
+    out: Path = Path("docs/leaderboard.md")
+    """the Markdown file; the plots go beside it (<stem>_aggregates.png, <stem>_profile.png)"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.cards:
+            raise ConfigError("give at least one score card")
+
+
 Command = (Annotated[Run, tyro.conf.subcommand("run")] | Annotated[Tables, tyro.conf.subcommand("tables")]
            | Annotated[Matrix, tyro.conf.subcommand("matrix")] | Annotated[Ladder, tyro.conf.subcommand("ladder")]
-           | Annotated[Teams, tyro.conf.subcommand("teams")] | Annotated[Demo, tyro.conf.subcommand("demo")])
+           | Annotated[Teams, tyro.conf.subcommand("teams")] | Annotated[Demo, tyro.conf.subcommand("demo")]
+           | Annotated[Benchmark, tyro.conf.subcommand("benchmark")]
+           | Annotated[Compare, tyro.conf.subcommand("compare")]
+           | Annotated[LeaderboardCommand, tyro.conf.subcommand("leaderboard")])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -234,9 +297,56 @@ def main(argv: list[str] | None = None) -> int:
             return _teams(command)
         if isinstance(command, Tables):
             return _tables(command)
+        if isinstance(command, Benchmark):
+            return _benchmark(command)
+        if isinstance(command, Compare):
+            return _compare(command)
+        if isinstance(command, LeaderboardCommand):
+            return _leaderboard(command)
         return _demo(command)
 
     return run_main(PROG, body, argv)
+
+
+def benchmark_main(argv: list[str] | None = None) -> int:
+    """``pz-activetrack-benchmark``: ``python -m eval benchmark`` as a console script of its own."""
+    return run_main(PROG, lambda args: _benchmark(parse(Benchmark, args, f"{PROG} benchmark")), argv)
+
+
+def _benchmark(c: Benchmark) -> int:
+    card = run_benchmark(c.tracker, c.out, c.episodes, c.quick, c.processes, c.action_type)
+    agg = card["aggregates"]
+    low, high = agg["iqm_ci95"]
+    info(f"{card['tracker']['name']}: tracking rate IQM {agg['iqm']:.3f} [{low:.3f}, {high:.3f}], mean "
+         f"{agg['mean']:.3f}, mean success rate {agg['success_rate_mean']:.3f}"
+         + (" (--quick: not comparable)" if c.quick else ""))
+    info(f"written: {c.out}/scorecard.json, scorecard.md and plots ({card['wall_s']} s of episodes)")
+    return 0
+
+
+def _compare(c: Compare) -> int:
+    a, b = (load_card(path) for path in c.cards)
+    if c.out:
+        check_writable_file(c.out)
+    result = compare(a, b)
+    low, high = result["probability_of_improvement_ci95"]
+    line = (f"P({result['a_tracker']} > {result['b_tracker']}) = {result['probability_of_improvement']:.3f} "
+            f"[{low:.3f}, {high:.3f}] (tracking rate; IQM {result['a_aggregates']['iqm']:.3f} vs "
+            f"{result['b_aggregates']['iqm']:.3f})")
+    if c.out:
+        write_json_atomic(c.out, result)
+        info(line)
+    else:
+        print(line)  # the result itself: it goes nowhere else
+    return 0
+
+
+def _leaderboard(c: LeaderboardCommand) -> int:
+    cards = [load_card(path) for path in c.cards]
+    check_writable_file(c.out)
+    leaderboard(cards, c.out)
+    info(f"written: {c.out} and its plots")
+    return 0
 
 
 def _run(c: Run) -> int:
