@@ -170,8 +170,8 @@ def _fmt(value, ci, digits: int) -> str:
 
 
 def to_markdown(rows: list[dict], episodes: int, commit: str | None = None) -> str:
-    made = f" Commit {commit}." if commit else ""
-    out = [f"Our numbers: {episodes} episodes per row, fixed seeds, deterministic actions, mean ± 95 % CI.{made} "
+    # ``commit`` is recorded in tables.json only: the Markdown is included in the docs, which name no commits
+    out = [f"Our numbers: {episodes} episodes per row, fixed seeds, deterministic actions, mean ± 95 % CI. "
            f"Paper: {CITATION}.", ""]
     seeded = next((r for r in rows if r.get("per_seed")), None)
     if seeded:
@@ -179,7 +179,7 @@ def to_markdown(rows: list[dict], episodes: int, commit: str | None = None) -> s
         out[0:1] = [f"Our numbers: fixed seeds, deterministic actions. Rows of the rewards: the mean over "
                     f"{len(seeded['per_seed'])} training seeds of each seed's mean ({counts} episodes per seed), "
                     f"with a 95 % CI over seeds (Student's t); baselines: {episodes} episodes, mean ± 95 % CI."
-                    f"{made} Paper: {CITATION}."]
+                    f" Paper: {CITATION}."]
     for table in dict.fromkeys(r["table"] for r in rows):
         part = [r for r in rows if r["table"] == table]
         setup, action_type = part[0]["setup"], part[0]["action_type"]

@@ -108,7 +108,7 @@ def batch_scheduling(pid: int | None = None, batch: bool = True) -> bool:
     writes each worker its actions in turn; under the default policy a worker pinned to the
     parent's core takes the core as soon as its pipe is written, and the parent's write to
     the next worker waits for it (sending the actions: 0.6 ms a step against 0.2 on 2
-    cores, ``python -m benchmarks.scheduling``, docs/performance.md).
+    cores, measured 2026-12-14, docs/performance.md).
     Returns False where the policy does not exist (not Linux) or cannot be set."""
     policy = getattr(os, "SCHED_BATCH" if batch else "SCHED_OTHER", None)
     if policy is None or not hasattr(os, "sched_setscheduler"):

@@ -158,7 +158,7 @@ def derive_sources(base_dir: Path, base: str = "minimal",
                    edits: tuple[tuple[str, str, str], ...] | None = None) -> dict[str, str] | None:
     """The edited files ({name: text}) of SAPIEN's shader ``base`` in ``base_dir``, or
     None if an edit's anchor is missing. ``edits``: another list than ``EDITS[base]``
-    (a benchmark's variant, e.g. ``benchmarks.lighting``)."""
+    (a variant to compare the package's shader with)."""
     sources = {p.name: p.read_text() for p in sorted(base_dir.iterdir())
                if p.is_file() and p.name not in DROPPED[base]}
     for name, old, new in EDITS[base] if edits is None else edits:
@@ -207,8 +207,8 @@ def write_shader(base: str, sources: dict[str, str]) -> Path:
 @contextlib.contextmanager
 def shader_override(base: str, folder: Path) -> Iterator[None]:
     """Inside the block, scenes built for ``base`` use the derived shader in ``folder`` (from
-    :func:`write_shader`) instead of the package's: how ``benchmarks.lighting`` steps envs
-    of two shader variants side by side in one process. A world builds its scene, and
+    :func:`write_shader`) instead of the package's: how envs of two shader variants step
+    side by side in one process. A world builds its scene, and
     with it its cameras and their shader, at its first reset; later resets keep them."""
     key = f"{sapien_shader_root()}:{base}"
     missing = key not in _cached
