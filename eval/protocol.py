@@ -64,7 +64,7 @@ RESERVED_SEED_RANGES = (
     SeedRange("training", 0, VALIDATION_SEED_START,
               "python -m train --seed (default 0) + the env copy's index at the first reset; experiments.seeds "
               "(seeds 0, 1, 2); experiments.adversary (seed + 1000 r for round r's target, + 1 for its tracker); "
-              "experiments.exploit (EXPLOIT_SEED 7000)"),
+              "experiments.exploit (EXPLOIT_SEED 1000)"),
     SeedRange("validation", VALIDATION_SEED_START, EVAL_SEED_START,
               "eval.runner.VALIDATION_SEED_START: experiments.sweep's validation episodes, the visual baselines' "
               "image scale (500000-500014)"),
@@ -115,8 +115,16 @@ def learned_target_levels(folder: Path) -> list[Level]:
             setup = data.get("setup", "setup1") if isinstance(data, dict) else setup
         if setup not in SETUPS:
             raise ConfigError(f"{config}: the target's setup {setup!r} is not one of {sorted(SETUPS)}")
-        levels.append(Level(sub.name, setup, str(sub)))
+        levels.append(Level(sub.name, test_level(setup), str(sub)))
     return levels
+
+
+def test_level(setup: str) -> str:
+    """The held-out counterpart of a training level (``crowd_train`` -> ``crowd_test``): a
+    target trained on a level's training split is scored on its test split."""
+    if setup.endswith("_train") and setup.removesuffix("_train") + "_test" in SETUPS:
+        return setup.removesuffix("_train") + "_test"
+    return setup
 
 
 def protocol_levels(targets_dir: Path | None = None) -> list[Level]:
