@@ -18,7 +18,7 @@ demo: setup
 	$(PY) -m eval demo --out demo_output
 
 demo-env: setup
-	$(PY) -m pz_activetrack.demo --out demo_output/env
+	$(PY) -m pz_activetrack.tools.demo --out demo_output/env
 
 test:
 	PZ_TEST_TOOLS=1 bash scripts/setup.sh

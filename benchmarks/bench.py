@@ -15,7 +15,7 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
   ``level-setup2``: what the ladder's distractors, randomisation and e-puck models cost;
   ``level-teams_2v2`` ... ``level-teams_4v4``: every tracker acting, one env step each);
 * **steered-SETUP**: the tracker-only env of a setup with every tracker steered by the
-  privileged PI controller (:class:`pz_activetrack.controllers.PrivilegedTracker`, on the
+  privileged PI controller (:class:`pz_activetrack.policies.controllers.PrivilegedTracker`, on the
   true distance and bearing in ``info``; its cost included) instead of random actions: the
   episodes run their full length, as under a tracker that keeps its target (evaluation, a
   trained tracker), so the per-episode reset weighs what it weighs there; random actions
@@ -23,7 +23,7 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **supersuit-1 / supersuit-2**: the training pipeline's SB3 vector env (SuperSuit
   ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
   2 envs in 2 processes, random actions, total env steps/s;
-* **arenas-N**: :class:`pz_activetrack.vector.VectorTrackingEnv`, N arenas in one process;
+* **arenas-N**: :class:`pz_activetrack.vector.arenas.VectorTrackingEnv`, N arenas in one process;
   **arenas-ExW** / **lockstep-ExW**: E arenas in W pinned processes stepping on their own /
   in lock-step with no parent (:mod:`benchmarks.parallel`: what synchronous stepping costs);
 * **independent-N** (N = cores by default), **vector-ExW[-nopin][-nobatch]**, **vector-async-ExW**:
@@ -40,11 +40,11 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * suffixes run any part with one setting changed: ``-ompactive``: ``OMP_WAIT_POLICY=ACTIVE``
   (torch's threads spin; :mod:`train` sets ``PASSIVE``); ``-follow``:
   ``PZ_ACTIVETRACK_RENDER_AFFINITY=follow`` (the renderer's threads follow the stepping
-  thread's core, :func:`pz_activetrack.rendering.follow_render_threads`); ``-pin``:
+  thread's core, :func:`pz_activetrack.rendering.renderer.follow_render_threads`); ``-pin``:
   ``PZ_ACTIVETRACK_RENDER_AFFINITY=pin`` (every thread of the part's process on one core,
-  :func:`pz_activetrack.rendering.pin_to_one_core`; ``independent-N-pin``: process ``i`` on
+  :func:`pz_activetrack.rendering.renderer.pin_to_one_core`; ``independent-N-pin``: process ``i`` on
   core ``i``); ``-awake``: ``PZ_ACTIVETRACK_KEEP_CORES_AWAKE=1`` (helper processes keep the
-  cores from going idle while the part's envs step, :mod:`pz_activetrack.awake`; a vector
+  cores from going idle while the part's envs step, :mod:`pz_activetrack.rendering.awake`; a vector
   env's workers inherit it), ``-noawake``: ``=0`` (none; the default);
 
 and each part's peak resident memory (MB, its process and its workers). ``--repeat R``
@@ -70,16 +70,16 @@ from pathlib import Path
 import numpy as np
 
 import pz_activetrack
-from pz_activetrack import setups
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.awake import KEEP_AWAKE_ENV, guest_halt_poll_ns
-from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
 from pz_activetrack.config import EnvConfig
-from pz_activetrack.controllers import PrivilegedTracker
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.rendering import RENDER_AFFINITY_ENV, device_name, get_renderer
-from pz_activetrack.vector import VectorTrackingEnv
-from pz_activetrack.world import TrackingWorld
+from pz_activetrack.policies.controllers import PrivilegedTracker
+from pz_activetrack.rendering.awake import KEEP_AWAKE_ENV, guest_halt_poll_ns
+from pz_activetrack.rendering.renderer import RENDER_AFFINITY_ENV, device_name, get_renderer
+from pz_activetrack.sim.world import TrackingWorld
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
+from pz_activetrack.vector.arenas import VectorTrackingEnv
 from train.config import TrainConfig
 from train.envs import make_vec_env
 from train.run import build_model, seed_everything
@@ -103,9 +103,9 @@ PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersu
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
     "-ompactive": ("OMP_WAIT_POLICY", "ACTIVE"),  # torch's threads spin (train sets PASSIVE)
-    "-follow": (RENDER_AFFINITY_ENV, "follow"),  # the renderer's threads follow (rendering.py)
+    "-follow": (RENDER_AFFINITY_ENV, "follow"),  # the renderer's threads follow (rendering/renderer.py)
     "-pin": (RENDER_AFFINITY_ENV, "pin"),  # the whole process on one core (rendering.pin_to_one_core)
-    "-awake": (KEEP_AWAKE_ENV, "1"),  # helpers keep the cores awake while envs step (pz_activetrack.awake)
+    "-awake": (KEEP_AWAKE_ENV, "1"),  # helpers keep the cores awake while envs step (pz_activetrack.rendering.awake)
     "-noawake": (KEEP_AWAKE_ENV, "0"),  # no helpers (the default, also when the caller's environment sets 1)
 }
 

@@ -11,7 +11,7 @@ independent env processes, and the Gymnasium vector env of worker processes.
 * ``vector-async-ExW``: the same with ``batch_size`` = one worker's envs, stepped with
   ``send``/``recv`` (EnvPool style: each worker steps again as soon as it is done);
 * ``arenas-ExW`` / ``lockstep-ExW``: W processes, each pinned to a core with E/W arenas of
-  :class:`pz_activetrack.vector.VectorTrackingEnv` (what a vector env's worker holds),
+  :class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (what a vector env's worker holds),
   stepping on their own, or in lock-step through a barrier after every step with no
   parent in the loop: the cost of synchronous stepping itself, below any vector env's.
 
@@ -26,11 +26,11 @@ import time
 
 import numpy as np
 
-from pz_activetrack import setups
-from pz_activetrack.affinity import pin_process, usable_cores
-from pz_activetrack.rendering import RENDER_AFFINITY_ENV
-from pz_activetrack.vector import VectorTrackingEnv
-from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
+from pz_activetrack.envs import setups
+from pz_activetrack.rendering.affinity import pin_process, usable_cores
+from pz_activetrack.rendering.renderer import RENDER_AFFINITY_ENV
+from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 
 def _action_pool(n: int, size: int = 1024, seed: int = 0) -> np.ndarray:

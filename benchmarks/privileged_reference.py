@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pz_activetrack import setups
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
-from pz_activetrack.controllers import PrivilegedTracker
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.policies.controllers import PrivilegedTracker
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
 
 PROG = "python -m benchmarks.privileged_reference"
 

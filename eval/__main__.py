@@ -12,7 +12,7 @@ protocol (``benchmark``, ``compare``, ``leaderboard``: docs/benchmark.md). Examp
     python -m eval compare results/benchmark/setup1_discrete_td results/benchmark/privileged
 
 A bare tracker or target name (``setup1_discrete_td``) names a shipped one, found through
-:mod:`pz_activetrack.home`. What can be checked (the output folder, every tracker and
+:mod:`pz_activetrack.tools.home`. What can be checked (the output folder, every tracker and
 target) is checked before the first episode, so that a bad argument writes nothing.
 """
 
@@ -26,14 +26,14 @@ from typing import Annotated, Literal
 
 import tyro
 
-from pz_activetrack import home
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, check_writable_file, info, parse, run_main
+from pz_activetrack.envs.setups import LADDER, SETUPS, TEAMS
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
-from pz_activetrack.setups import LADDER, SETUPS, TEAMS
-from pz_activetrack.targets import make_target, target_env_kwargs, target_label
+from pz_activetrack.policies.targets import make_target, target_env_kwargs, target_label
+from pz_activetrack.tools import home
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable, check_writable_file, info, parse, run_main
+from pz_activetrack.tools.runs import git_commit
 from train.config import ActionTypeName, SetupName
-from train.runs import git_commit
 
 from .baselines import VISUAL_ALGORITHMS
 from .benchmark import run_benchmark
@@ -118,7 +118,7 @@ class Tables(Episodes):
     """The paper's Tables II-VI (+ the discrete agent on the obstacle setup) with the baselines."""
 
     trackers: Path | None = None
-    """folder of shipped trackers (None: the home's, see pz_activetrack.home)"""
+    """folder of shipped trackers (None: the home's, see pz_activetrack.tools.home)"""
     tables: tuple[TableName, ...] | None = None
     """only these tables, e.g. II III (None: all)"""
     rows: tuple[TableRowName, ...] | None = None
@@ -169,7 +169,7 @@ class Ladder(Episodes):
     baselines)"""
     trackers_dir: Path | None = None
     """folder of shipped trackers used when --trackers is not given (None: the home's, see
-    pz_activetrack.home)"""
+    pz_activetrack.tools.home)"""
     levels: tuple[SetupName, ...] = LADDER
     """columns: setup names (default: the ladder's levels, test splits)"""
     baseline_action_type: ActionTypeName = "continuous"
@@ -215,7 +215,7 @@ class Demo(Episodes):
     episodes: int = 5
     """episodes per tracker"""
     trackers: Path | None = None
-    """folder of shipped trackers (None: the home's, see pz_activetrack.home)"""
+    """folder of shipped trackers (None: the home's, see pz_activetrack.tools.home)"""
     video_tracker: str = "setup1_discrete_td"
     """which shipped tracker to film"""
     out: Path = Path("demo_output")

@@ -1,7 +1,7 @@
 """Baseline trackers the paper does not have, for the same tables.
 
 * :class:`RandomTracker`: uniform random actions from the tracker's action space.
-* :class:`PrivilegedBaseline`: :class:`pz_activetrack.controllers.PrivilegedTracker`,
+* :class:`PrivilegedBaseline`: :class:`pz_activetrack.policies.controllers.PrivilegedTracker`,
   which reads the true distance and bearing from the env's info (an upper reference).
 * :class:`PassiveTracker`: the classical decoupled pipeline the paper argues against.
   It finds the target in the tracker's own image by colour segmentation (the red
@@ -19,7 +19,7 @@ Trackers follow the policy protocol (``reset(seed)``, ``act(observation)``); tho
 ``uses_info = True`` are called as ``act(observation, info)`` by the evaluation, and those
 with ``uses_first_frame_box = True`` get ``start(observation, bbox)`` right after each
 reset, with the ground-truth box ``(x, y, w, h)`` of the target in that first image, or
-None when it is not visible (:meth:`pz_activetrack.env.ActiveTrackingEnv.target_bbox_px`).
+None when it is not visible (:meth:`pz_activetrack.envs.env.ActiveTrackingEnv.target_bbox_px`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from pz_activetrack.config import EnvConfig
-from pz_activetrack.controllers import PrivilegedTracker, wheel_fractions_to_action
+from pz_activetrack.policies.controllers import PrivilegedTracker, wheel_fractions_to_action
 
 SEARCH_TURN = 0.5  # wheel fraction of the in-place turn while the target is not seen
 
@@ -140,7 +140,7 @@ DEFAULT_UPSCALE = {"csrt": 2, "kcf": 4}
 
 def visible_half_width_m(config: EnvConfig) -> float:
     """Half the width of a whole e-puck seen from behind: the body and the wheels drawn
-    just outside it (:mod:`pz_activetrack.epuck`). A box around all the robot's pixels,
+    just outside it (:mod:`pz_activetrack.sim.epuck`). A box around all the robot's pixels,
     like the ground-truth box, spans that, not the body alone."""
     return config.epuck.body_radius_m + config.epuck.wheel_width_m
 

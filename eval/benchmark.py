@@ -27,15 +27,13 @@ from dataclasses import asdict, dataclass
 from importlib.metadata import version
 from pathlib import Path
 
-import torch
-
-from pz_activetrack import home
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import check_writable, progress_bar, removed_if_unused
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
-from pz_activetrack.portable_inference import inference_environment
-from pz_activetrack.targets import TORCH_EXPORT_FILE, target_label
-from train.runs import git_commit, package_versions, run_config
+from pz_activetrack.policies.export_files import TORCH_EXPORT_FILE
+from pz_activetrack.policies.targets import target_label
+from pz_activetrack.tools import home
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import check_writable, progress_bar, removed_if_unused
+from pz_activetrack.tools.runs import git_commit, package_versions, run_config
 
 from .protocol import CONTACT_TOLERANCE_M, EPISODES, QUICK_EPISODES, Level, definition, protocol_levels
 from .runner import BASELINES, EpisodeRunner, learned_tracker_model, tracker_env_kwargs
@@ -184,6 +182,8 @@ def _init_worker(args) -> None:
     # as eval.runner's workers: one thread each, and an error kept for the first task (an
     # initializer that raises makes the pool start new workers forever)
     global _WORKER, _WORKER_ERROR
+    import torch  # optional dependency: the train extra (a score card records its inference settings)
+
     torch.set_num_threads(1)
     try:
         _WORKER = BenchmarkRunner(*args)
@@ -262,6 +262,9 @@ def run_benchmark(tracker: str, out: Path, episodes: int | None = None, quick: b
     with removed_if_unused(out, used=lambda: (out / "levels").is_dir()):
         for level in progress_bar(levels, desc="benchmark", unit="level", enabled=progress):
             results.append(_level(info, level, seeds, processes, env_overrides, out, progress))
+    # optional dependency: the train extra (torch), as for the rest of a score card (rliable)
+    from pz_activetrack.policies.portable_inference import inference_environment
+
     environment = {"git_commit": git_commit(), "versions": {**package_versions(), "rliable": version("rliable")},
                    "inference": inference_environment(), "processes": processes}
     card = build_card(asdict(info), protocol, results, quick, deviations, environment)

@@ -21,11 +21,11 @@ import io
 import json
 from pathlib import Path
 
-from pz_activetrack.atomic import write_json_atomic, write_text_atomic
-from pz_activetrack.cli import progress_bar
-from pz_activetrack.setups import SETUPS
-from pz_activetrack.targets import target_label
-from train.runs import git_commit
+from pz_activetrack.envs.setups import SETUPS
+from pz_activetrack.policies.targets import target_label
+from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.runs import git_commit
 
 from .runner import BASELINES, EVAL_SEED_START, evaluate, learned_tracker_model, tracker_env_kwargs
 

@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from pz_activetrack.atomic import atomic_output
+from pz_activetrack.tools.atomic import atomic_output
 
 TARGET_COLOUR, TRACKER_COLOUR = "tab:red", "tab:green"
 

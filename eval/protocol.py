@@ -2,8 +2,8 @@
 
 Protocol ``v1`` fixes
 
-* the levels: the paper's three setups (:data:`pz_activetrack.setups.PAPER_SETUPS`), every
-  test level of the ladder (:data:`pz_activetrack.setups.LADDER`), and one column per
+* the levels: the paper's three setups (:data:`pz_activetrack.envs.setups.PAPER_SETUPS`), every
+  test level of the ladder (:data:`pz_activetrack.envs.setups.LADDER`), and one column per
   shipped learned target (each folder of the home's ``targets/`` that holds a model),
   played in the setup its ``config.json`` names (``"setup"``, default ``setup1``);
 * the episodes: :data:`EPISODES` per level, each level on the same seeds, the setups'
@@ -26,10 +26,10 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from pz_activetrack import home
+from pz_activetrack.envs.setups import LADDER, PAPER_SETUPS, SETUPS
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.setups import LADDER, PAPER_SETUPS, SETUPS
-from pz_activetrack.targets import TORCH_EXPORT_FILE
+from pz_activetrack.policies.export_files import TORCH_EXPORT_FILE
+from pz_activetrack.tools import home
 
 from .runner import EVAL_SEED_START, VALIDATION_SEED_START
 

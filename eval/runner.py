@@ -5,15 +5,15 @@ A tracker is named by a spec:
 * a folder written by ``python -m train`` / ``python -m experiments.ship`` (``model.zip`` +
   ``config.json``), or a ``model.zip`` beside its ``config.json``: the learned tracker,
   in the env configuration it was trained with (action type, reward, frame stacking);
-* a torch export (``policy.pt`` + ``config.json``, :mod:`pz_activetrack.torch_policy`,
+* a torch export (``policy.pt`` + ``config.json``, :mod:`pz_activetrack.policies.torch_policy`,
   e.g. the tracker of ``python -m train.rllib``), its folder or its ``policy.pt``: the
-  same, run by :class:`pz_activetrack.torch_policy.TorchPolicy`;
+  same, run by :class:`pz_activetrack.policies.torch_policy.TorchPolicy`;
 * ``"random"``, ``"privileged"``, ``"passive"``, ``"csrt"`` or ``"kcf"``: the baselines of
   :mod:`eval.baselines` (the last two: OpenCV's CSRT and KCF visual trackers, initialised
   from the first frame's ground-truth box), with ``action_type`` chosen by the caller.
 
 The target is the setup's own scripted policy unless ``target`` names another
-(:mod:`pz_activetrack.targets`: a scripted policy by name, ``module:Class``, or a saved model).
+(:mod:`pz_activetrack.policies.targets`: a scripted policy by name, ``module:Class``, or a saved model).
 
 Episode ``i`` uses seed ``seed_start + i`` for the env, the tracker and the target,
 whatever the number of processes: each worker builds its env once, episodes are dealt
@@ -26,21 +26,19 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import torch
 
-from pz_activetrack.cli import progress_bar
 from pz_activetrack.config import EnvConfig
+from pz_activetrack.envs.setups import make_tracker_parallel_env
 from pz_activetrack.exceptions import CheckpointError, ConfigError, RunNotFoundError
-from pz_activetrack.portable_inference import PortableActor
-from pz_activetrack.targets import TORCH_EXPORT_FILE, make_target, target_env_kwargs, target_label
-from pz_activetrack.torch_policy import TorchPolicy
-from train.envs import make_tracker_parallel_env
-from train.ppo import TrackerPPO
-from train.runs import model_path, run_config, train_config
+from pz_activetrack.policies.export_files import TORCH_EXPORT_FILE
+from pz_activetrack.policies.targets import make_target, target_env_kwargs, target_label
+from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.runs import model_path, run_config, train_config
 
 from .baselines import VISUAL_ALGORITHMS, PassiveTracker, PrivilegedBaseline, RandomTracker, VisualTracker
 from .metrics import EpisodeRecorder, aggregate
@@ -95,6 +93,10 @@ class _LearnedTracker:
     uses_info = False
 
     def __init__(self, spec: str) -> None:
+        # optional dependency: the train extra (torch, Stable-Baselines3); the baselines need none of it
+        from pz_activetrack.policies.portable_inference import PortableActor
+        from train.ppo import TrackerPPO
+
         path = learned_tracker_model(spec)
         try:
             self.model = TrackerPPO.load(path, device="cpu")
@@ -110,10 +112,6 @@ class _LearnedTracker:
         return self.actor.act(observation)
 
 
-class _ExportedTracker(TorchPolicy):
-    uses_info = False
-
-
 def make_tracker(spec: str, env):
     """The tracker policy of ``spec`` for ``env`` (a tracker-only ParallelEnv)."""
     config = env.unwrapped.config
@@ -126,7 +124,12 @@ def make_tracker(spec: str, env):
     if spec in VISUAL_ALGORITHMS:
         return VisualTracker(config, spec)
     if learned_tracker_model(spec).name == TORCH_EXPORT_FILE:
-        return _ExportedTracker(learned_tracker_model(spec))
+        # optional dependency: the train extra (torch)
+        from pz_activetrack.policies.torch_policy import TorchPolicy
+
+        policy = TorchPolicy(learned_tracker_model(spec))
+        policy.uses_info = False  # it acts on the image alone
+        return policy
     return _LearnedTracker(spec)
 
 
@@ -206,13 +209,22 @@ def _init_worker(args) -> None:
     # An initializer that raises makes the pool start a new worker, forever: keep the error
     # (no Vulkan device, a corrupt checkpoint) and raise it from the first task instead.
     global _WORKER, _WORKER_ERROR
-    # one thread per worker: a batch of one frame gains nothing from more, and several
-    # workers with several threads each oversubscribe the cores (10x slower actions)
-    torch.set_num_threads(1)
     try:
         _WORKER = EpisodeRunner(*args)
     except Exception as exc:
         _WORKER_ERROR = exc
+    one_torch_thread()
+
+
+def one_torch_thread() -> None:
+    """One torch thread in this (worker) process, if it runs a learned policy: a batch of one
+    frame gains nothing from more, and several workers with several threads each
+    oversubscribe the cores (10x slower actions). A learned tracker or target imports torch
+    when it is built (optional dependency: the train extra) and acts only after this; a
+    worker that runs baselines and scripted targets alone never imports it."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
 
 
 def _run_one(seed: int) -> dict:

@@ -37,8 +37,8 @@ from rliable import library as rly
 from rliable import metrics as rly_metrics
 from rliable import plot_utils
 
-from pz_activetrack.atomic import atomic_output, write_json_atomic, write_text_atomic
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
+from pz_activetrack.tools.atomic import atomic_output, write_json_atomic, write_text_atomic
 
 from .metrics import mean_ci95_t, wilson_ci95
 from .protocol import (

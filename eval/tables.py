@@ -17,11 +17,10 @@ import io
 import json
 from pathlib import Path
 
-from pz_activetrack.atomic import write_json_atomic, write_text_atomic
-from pz_activetrack.cli import progress_bar
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.portable_inference import inference_environment
-from train.runs import git_commit
+from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.runs import git_commit
 
 from .metrics import mean_ci95_t
 from .paper import CITATION, PAPER_TABLES
@@ -203,6 +202,9 @@ def to_markdown(rows: list[dict], episodes: int, commit: str | None = None) -> s
 
 
 def write_tables(rows: list[dict], out: Path, episodes: int, run_info: dict | None = None) -> None:
+    # optional dependency: the train extra (torch): the tables record the learned trackers' inference settings
+    from pz_activetrack.policies.portable_inference import inference_environment
+
     out.mkdir(parents=True, exist_ok=True)
     commit = git_commit()
     info = {"episodes": episodes, **(run_info or {}), "commit": commit, "citation": CITATION,

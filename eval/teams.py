@@ -1,6 +1,6 @@
 """Teams of trackers against scripted targets: ``python -m eval teams``.
 
-Every tracker of a team setup (:data:`pz_activetrack.setups.TEAMS`) is driven by its own
+Every tracker of a team setup (:data:`pz_activetrack.envs.setups.TEAMS`) is driven by its own
 instance of the same tracker spec (a baseline, or a learned tracker whose one policy all
 trackers share), the targets by the setup's scripted policy. Per episode each tracker
 is scored as in the paper (its steps in the episode, its mean distance error |d - s|,
@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pz_activetrack import setups
-from pz_activetrack.atomic import write_json_atomic, write_text_atomic
-from pz_activetrack.cli import progress_bar
-from train.envs import make_tracker_parallel_env
-from train.runs import git_commit
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.setups import make_tracker_parallel_env
+from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.runs import git_commit
 
 from .matrix import model_digest
 from .metrics import EpisodeRecorder, aggregate

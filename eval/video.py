@@ -23,8 +23,8 @@ import imageio.v2 as imageio
 import numpy as np
 from PIL import Image, ImageDraw
 
-from pz_activetrack.atomic import atomic_output
-from pz_activetrack.cli import progress_bar
+from pz_activetrack.tools.atomic import atomic_output
+from pz_activetrack.tools.cli import progress_bar
 
 from .plots import error_panel
 from .runner import EpisodeRunner, Trace

@@ -9,7 +9,7 @@ sapien==3.0.3, Python 3.11 (every pin: compat/rllib.txt).
 The env hands the tracker's image over as a torch CNN takes it (``image_layout="chw"``,
 ``image_dtype="float32"``), so RLlib's own PettingZoo wrapper takes the env as it is. RLlib's
 model catalog has no pooling layers, so the paper's network (conv + 2x2 average pooling,
-separate actor and critic) is a small custom RLModule around ``pz_activetrack.torch_policy``.
+separate actor and critic) is a small custom RLModule around ``pz_activetrack.policies.torch_policy``.
 For longer runs, checkpoints, resuming and exports: ``python -m train.rllib`` (docs/marl.md).
 """
 
@@ -33,7 +33,7 @@ from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 from ray.tune.registry import register_env
 
 import pz_activetrack
-from pz_activetrack.torch_policy import ActorCritic, NetworkSpec
+from pz_activetrack.policies.torch_policy import ActorCritic, NetworkSpec
 
 
 @dataclass(frozen=True)

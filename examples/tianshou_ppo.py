@@ -39,7 +39,7 @@ from tianshou.utils.net.discrete import DiscreteActor, DiscreteCritic
 from torch import nn
 
 import pz_activetrack
-from pz_activetrack.torch_policy import paper_convs
+from pz_activetrack.policies.torch_policy import paper_convs
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class Args:
 
 
 class PaperEncoder(ModuleWithVectorOutput):
-    """The paper's CNN (conv + 2x2 average pooling, pz_activetrack.torch_policy) and fc 256-64."""
+    """The paper's CNN (conv + 2x2 average pooling, pz_activetrack.policies.torch_policy) and fc 256-64."""
 
     def __init__(self) -> None:
         super().__init__(output_dim=64)

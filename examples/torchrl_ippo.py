@@ -33,7 +33,7 @@ from torchrl.modules import OneHotCategorical, ProbabilisticActor, TanhNormal, V
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 import pz_activetrack
-from pz_activetrack.torch_policy import ActorCritic, NetworkSpec
+from pz_activetrack.policies.torch_policy import ActorCritic, NetworkSpec
 
 GROUPS = ("tracker", "target")
 NETWORKS = {"tracker": {"encoder": "paper_cnn", "hidden": (256, 64), "activation": "relu"},
@@ -75,7 +75,7 @@ def actor_and_critic(env, group: str, action_type: str):
     obs_spec = env.observation_spec[group, "observation"]
     act_spec = env.full_action_spec[group, "action"]
     discrete = group == "tracker" and action_type == "discrete"
-    # the spaces without the group dimension, as pz_activetrack.torch_policy.NetworkSpec wants them
+    # the spaces without the group dimension, as pz_activetrack.policies.torch_policy.NetworkSpec wants them
     obs_shape = tuple(obs_spec.shape[1:])
     n = act_spec.shape[-1]
     spec = NetworkSpec(obs_shape, "discrete" if discrete else "box", n, **NETWORKS[group],

@@ -60,19 +60,20 @@ import tyro
 from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
-from pz_activetrack import home, setups
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.wrappers import PolicyAgentWrapper
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.policies import SB3Policy
-from pz_activetrack.world import TARGET, TRACKER
-from pz_activetrack.wrappers import PolicyAgentWrapper
+from pz_activetrack.policies.sb3 import SB3Policy
+from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.tools import home
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
+from pz_activetrack.tools.runs import git_commit, model_path, package_versions, save_model_atomic, train_config
 from scripted_targets import DEFAULT_SPEED_RANGE
 from train.config import SetupName, TrainConfig
 from train.envs import SeededSB3VecEnv, without_render_mode_warning
 from train.plots import plot_learning_curve
 from train.run import TrainingMonitor, resolve_device, seed_everything, train
-from train.runs import git_commit, model_path, package_versions, save_model_atomic, train_config
 
 from .ship import ship_run
 

@@ -21,10 +21,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.tools.atomic import write_json_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from train.config import ActionTypeName, RewardName, TrainConfig
 from train.run import train
 

@@ -2,7 +2,7 @@
 
 Copies the run's ``model.zip`` (with the Adam moments dropped, which only training needs),
 ``config.json``, ``episodes.csv`` and ``learning_curve.png`` to ``trackers/NAME/`` of the
-home (:mod:`pz_activetrack.home`: the checkout, or ``PZ_ACTIVETRACK_HOME``), evaluates the
+home (:mod:`pz_activetrack.tools.home`: the checkout, or ``PZ_ACTIVETRACK_HOME``), evaluates the
 model there on ``--episodes`` fixed-seed episodes of its training setup
 (:func:`eval.runner.evaluate_run`) into ``trackers/NAME/eval.json``, and rewrites the
 table ``trackers/README.md`` from every shipped tracker's ``eval.json``. A shipping that
@@ -21,12 +21,12 @@ from pathlib import Path
 import tyro
 
 from eval.runner import evaluate_run
-from pz_activetrack import home
-from pz_activetrack.atomic import write_json_atomic, write_text_atomic
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.tools import home
+from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
+from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
+from pz_activetrack.tools.runs import load_model, model_path, save_model_atomic
 from train.ppo import TrackerPPO
-from train.runs import load_model, model_path, save_model_atomic
 
 PROG = "python -m experiments.ship"
 SHIPPED_FILES = ("config.json", "episodes.csv", "learning_curve.png")

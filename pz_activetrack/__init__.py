@@ -10,6 +10,7 @@ Entry points, following PettingZoo's own environments:
 >>> par = pettingzoo.make("parallel", "pz_activetrack/ActiveTracking-v0")
 >>> aec = pettingzoo.make("aec", "pz_activetrack/ActiveTracking-v0")
 >>> envs = pz_activetrack.make_vector_env("setup1", num_envs=8)    # Gymnasium VectorEnv, worker processes
+>>> env = pz_activetrack.setups.make_env("setup2")                # a setup by name, tracker only
 
 Importing this package opens no GPU/Vulkan device; the SAPIEN scene is built at the
 first ``reset()``, which raises :class:`NoRenderingDeviceError` (naming the setup
@@ -18,6 +19,7 @@ command) when no Vulkan device exists.
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import gymnasium
@@ -25,7 +27,8 @@ import pettingzoo
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .config import CameraConfig, EnvConfig, EpuckSpec, ObstacleSpec, WorldConfig
-from .env import ActiveTrackingEnv
+from .envs import setups
+from .envs.env import ActiveTrackingEnv
 from .exceptions import (
     ActiveTrackError,
     CheckpointError,
@@ -33,14 +36,18 @@ from .exceptions import (
     InvalidActionError,
     NoRenderingDeviceError,
 )
-from .vector_env import TrackingVectorEnv, VectorEnvOptions, make_vector_env
-from .world import TARGET, TRACKER
+from .sim.scene import TARGET, TRACKER
+from .vector.vector_env import TrackingVectorEnv, VectorEnvOptions, make_vector_env
 
 __version__ = "0.1.0"
 ENV_ID = "pz_activetrack/ActiveTracking-v0"
 TRACKER_ENV_ID = "pz_activetrack/Tracker-v0"  # Gymnasium, single agent (the tracker)
 
 raw_env = ActiveTrackingEnv
+# The setups by name are public as pz_activetrack.setups (the module is pz_activetrack.envs.setups):
+# registered under that name too, so that `import pz_activetrack.setups` and
+# `from pz_activetrack.setups import make_env` find it.
+sys.modules[f"{__name__}.setups"] = setups
 
 
 def parallel_env(**kwargs: Any) -> ActiveTrackingEnv:
@@ -63,7 +70,7 @@ def _register() -> None:
                 pettingzoo.register(kind, ENV_ID, entry_point=entry)
     if TRACKER_ENV_ID not in gymnasium.registry:
         # no max_episode_steps: the env truncates at max_cycles itself
-        gymnasium.register(TRACKER_ENV_ID, entry_point="pz_activetrack.gym_tracker:TrackerEnv")
+        gymnasium.register(TRACKER_ENV_ID, entry_point="pz_activetrack.envs.gym_tracker:TrackerEnv")
 
 
 _register()
@@ -72,5 +79,5 @@ __all__ = [
     "TRACKER_ENV_ID", "ActiveTrackError", "CheckpointError", "ActiveTrackingEnv", "CameraConfig", "ENV_ID", "EnvConfig",
     "EpisodeStateError", "EpuckSpec", "InvalidActionError", "NoRenderingDeviceError",
     "ObstacleSpec", "TARGET", "TRACKER", "TrackingVectorEnv", "VectorEnvOptions", "WorldConfig", "env",
-    "make_vector_env", "parallel_env", "raw_env",
+    "make_vector_env", "parallel_env", "raw_env", "setups",
 ]

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from .exceptions import ConfigError, UnknownOptionError
-from .randomization import RandomizationConfig
+from .randomization.appearance import RandomizationConfig
 
 ActionType = Literal["discrete", "continuous"]
 RewardType = Literal["negative", "hint", "td"]
@@ -77,7 +77,7 @@ class EpuckSpec:
     """Dimensions and limits of a GCtronic e-puck, in SI units.
 
     The collision body is the PROTO's bounding cylinder; the wheels and the camera
-    housing are visual only (see :mod:`pz_activetrack.epuck` for the drive model).
+    housing are visual only (see :mod:`pz_activetrack.sim.epuck` for the drive model).
     """
 
     body_radius_m: float = 0.037  # [e-puck] PROTO bounding cylinder (diameter 71-74 mm)
@@ -129,7 +129,7 @@ class CameraConfig:
     shader: Shader = "minimal"
     # Count the target's pixels (lost-target rule) from a mask that a shader derived
     # from the chosen one writes into the colour picture's alpha: one readback per step
-    # instead of two; same image, same counts (pz_activetrack.mask_shader, tested).
+    # instead of two; same image, same counts (pz_activetrack.rendering.mask_shader, tested).
     # False reads SAPIEN's segmentation picture.
     target_mask_in_alpha: bool = True
 
@@ -231,16 +231,16 @@ class WorldConfig:
     start_position_jitter_m: float = 0.1  # tracker position around the arena centre
     obstacles: tuple[ObstacleSpec, ...] = ()  # fixed obstacles, the same in every episode
     obstacle_field: ObstacleField | None = None  # random obstacles, a layout per episode
-    # Draw all obstacles as one mesh (pz_activetrack.meshes): the same shapes in one draw
+    # Draw all obstacles as one mesh (pz_activetrack.sim.meshes): the same shapes in one draw
     # instead of one per obstacle, a faster frame; off for the paper's obstacle setup,
     # whose images (and so its episodes) stay those of SAPIEN's own primitives.
     merge_obstacle_visuals: bool = False
     # How the robots look: "coloured" (a red target, a pale green tracker: the paper's
     # setups) or "epuck" (every robot as a real e-puck: look-alikes, as in the paper's
-    # Webots world; pz_activetrack.epuck_model).
+    # Webots world; pz_activetrack.sim.epuck_model).
     robot_appearance: RobotAppearance = "coloured"
     # Extra e-pucks that are not agents: physical (they collide and occlude), drawn like
-    # the target, driven by a scripted policy (a name of pz_activetrack.targets.
+    # the target, driven by a scripted policy (a name of pz_activetrack.policies.targets.
     # SCRIPTED_TARGETS) that observes the target as its anchor (scripted_targets.Wander).
     distractors: int = 0
     distractor_policy: str = "wander"
@@ -307,7 +307,7 @@ class TargetRewardConfig:
     terms below, all zero by default, so the default game is exactly zero-sum. For a
     learned adversary, AD-VAT's *partial* zero-sum idea (Zhong et al., ICLR 2019: the game
     is zero-sum only near the tracker, far away the target is penalised) keeps it
-    honest; see :func:`pz_activetrack.rewards.target_reward` and
+    honest; see :func:`pz_activetrack.envs.rewards.target_reward` and
     ``train/adversary.py`` for the values used there.
     """
 
@@ -391,7 +391,7 @@ class EnvConfig:
     # "fixed": tracker i follows target i mod n_targets (the paper's game, per pair; a
     # tracker whose target is lost leaves the episode); "coverage": the trackers share a
     # team reward, each target scored from its best-placed tracker (MATE-style), and the
-    # episode ends when no target is covered (pz_activetrack.teams).
+    # episode ends when no target is covered (pz_activetrack.envs.teams).
     n_trackers: int = 1
     n_targets: int = 1
     assignment: Literal["fixed", "coverage"] = "fixed"

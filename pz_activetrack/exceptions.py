@@ -19,7 +19,7 @@ class NoRenderingDeviceError(ActiveTrackError, RuntimeError):
             + f". Run `{SETUP_COMMAND}` (or `make setup`): on Debian 12 it installs Mesa's "
             "lavapipe from bookworm-backports; elsewhere install a Vulkan driver (NVIDIA's "
             "driver on GPUs, Mesa >= 24.3 `mesa-vulkan-drivers` on CPU-only machines) and "
-            "the Vulkan loader `libvulkan1`. Check with `python -m pz_activetrack.device_check`."
+            "the Vulkan loader `libvulkan1`. Check with `python -m pz_activetrack.tools.device_check`."
         )
         super().__init__(message)
         self.detail = detail

@@ -17,7 +17,7 @@ import pettingzoo
 from pettingzoo.test import api_test, parallel_api_test
 
 import pz_activetrack
-from pz_activetrack import setups
+from pz_activetrack.envs import setups
 
 
 def main() -> None:

@@ -3,7 +3,7 @@
     .venv-compat/rllib/bin/python scripts/compat_rllib_export.py RUN_FOLDER
 
 For tracker and target: the module restored from ``RUN/checkpoint`` (``RLModule.from_checkpoint``,
-Ray) and the export loaded with torch alone (``pz_activetrack.torch_policy``) get the same
+Ray) and the export loaded with torch alone (``pz_activetrack.policies.torch_policy``) get the same
 observations, from the env; their action-distribution inputs must agree, and the export's
 deterministic action must be RLlib's (the distribution's deterministic sample, unsquashed to
 the action space as RLlib's env runners do). Also: progress.csv has one row per iteration.
@@ -21,9 +21,9 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.spaces.space_utils import unsquash_action
 
-from pz_activetrack import setups
-from pz_activetrack.torch_policy import load_network, read_config
-from pz_activetrack.world import TARGET, TRACKER
+from pz_activetrack.envs import setups
+from pz_activetrack.policies.torch_policy import load_network, read_config
+from pz_activetrack.sim.scene import TARGET, TRACKER
 
 
 def check(run: Path) -> None:

@@ -1,4 +1,4 @@
-"""Pictures and render cost of the robots' two appearances (pz_activetrack.epuck_model).
+"""Pictures and render cost of the robots' two appearances (pz_activetrack.sim.epuck_model).
 
 For each appearance it writes three PNGs: a 3/4 close-up of two robots, a top-down view
 and the tracker camera's 64 x 64 view (mounted as in the env) of a robot 0.2 m ahead,
@@ -24,10 +24,10 @@ from PIL import Image
 from sapien import render
 
 from pz_activetrack.config import CameraConfig, EpuckSpec
-from pz_activetrack.epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
-from pz_activetrack.epuck_model import ROBOT_APPEARANCES
-from pz_activetrack.rendering import get_renderer, set_camera_shader
-from pz_activetrack.world import FLOOR_DARK, FLOOR_LIGHT
+from pz_activetrack.rendering.renderer import get_renderer, set_camera_shader
+from pz_activetrack.sim.epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
+from pz_activetrack.sim.epuck_model import ROBOT_APPEARANCES
+from pz_activetrack.sim.scene import FLOOR_DARK, FLOOR_LIGHT
 
 CLOSE_UP_PX = 512
 TRACKER_VIEW_SCALE = 6
@@ -87,7 +87,7 @@ def add_robots(scene, appearance: str, poses, spec: EpuckSpec) -> list[Epuck]:
 
 
 def tracker_camera(scene, tracker: Epuck, spec: EpuckSpec, camera: CameraConfig):
-    """The tracker's camera, mounted as pz_activetrack.world does."""
+    """The tracker's camera, mounted as pz_activetrack.sim.world does."""
     fov_y = 2.0 * math.atan(math.tan(camera.fov_x_rad / 2.0) * camera.height_px / camera.width_px)
     return scene.add_mounted_camera("tracker_camera", tracker.entity, sapien.Pose(list(spec.camera_position_m)),
                                     camera.width_px, camera.height_px, fov_y, camera.near_m, camera.far_m)

@@ -1,5 +1,5 @@
 """Milliseconds per deterministic action of a shipped tracker: SB3's float32 ``predict``
-against the float64 :class:`pz_activetrack.portable_inference.PortableActor`, on one
+against the float64 :class:`pz_activetrack.policies.portable_inference.PortableActor`, on one
 thread, over frames of a real episode (docs/evaluation.md).
 
     python scripts/inference_timing.py [TRACKER] [--frames N]
@@ -13,8 +13,9 @@ import time
 import numpy as np
 import torch
 
-from pz_activetrack import home, setups
-from pz_activetrack.portable_inference import PortableActor
+from pz_activetrack.envs import setups
+from pz_activetrack.policies.portable_inference import PortableActor
+from pz_activetrack.tools import home
 from train.ppo import TrackerPPO
 
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import imageio.v2 as imageio
 import numpy as np
 
-from pz_activetrack import setups
-from pz_activetrack.controllers import PrivilegedTracker
+from pz_activetrack.envs import setups
+from pz_activetrack.policies.controllers import PrivilegedTracker
 
 VIEW_SCALE = 4
 

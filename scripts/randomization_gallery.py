@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from pz_activetrack.randomization import EpisodeAppearance, RandomizationConfig, degrade, draw_appearance
+from pz_activetrack.randomization.appearance import EpisodeAppearance, RandomizationConfig, draw_appearance
+from pz_activetrack.randomization.camera import degrade
 
 OUT_DIR = Path(__file__).resolve().parents[1] / "docs" / "assets" / "randomization"
 N_PER_SPLIT = 12

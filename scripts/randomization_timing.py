@@ -15,7 +15,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from pz_activetrack.randomization import TEXTURE_GENERATORS, RandomizationConfig, degrade, draw_appearance
+from pz_activetrack.randomization.appearance import RandomizationConfig, draw_appearance
+from pz_activetrack.randomization.camera import degrade
+from pz_activetrack.randomization.textures import TEXTURE_GENERATORS
 
 
 def _per_call_us(fn: Callable[[], object], calls: int) -> tuple[float, float]:

@@ -65,7 +65,7 @@ if "$PY" -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('cv2'
 fi
 
 # 3. A Vulkan device for SAPIEN (lavapipe on CPU-only machines, NVIDIA's driver on GPUs).
-vulkan_ok() { "$PY" -m pz_activetrack.device_check --quiet "$@"; }
+vulkan_ok() { "$PY" -m pz_activetrack.tools.device_check --quiet "$@"; }
 if [ -f "$STAMP.render-ok" ] && vulkan_ok; then
     :  # the device rendered a frame before and still opens: done
 elif vulkan_ok --render; then
@@ -84,10 +84,10 @@ else
         quiet $SUDO apt-get update
         quiet env DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -t bookworm-backports \
             mesa-vulkan-drivers libvulkan1
-        vulkan_ok --render || { "$PY" -m pz_activetrack.device_check --render; die "still no Vulkan device after installing Mesa from bookworm-backports"; }
+        vulkan_ok --render || { "$PY" -m pz_activetrack.tools.device_check --render; die "still no Vulkan device after installing Mesa from bookworm-backports"; }
         touch "$STAMP.render-ok"
     else
-        "$PY" -m pz_activetrack.device_check --render || true
+        "$PY" -m pz_activetrack.tools.device_check --render || true
         die "SAPIEN found no Vulkan rendering device. Install a Vulkan driver: on NVIDIA GPUs the NVIDIA driver with its Vulkan ICD (libnvidia-gl); on CPU-only Linux Mesa's lavapipe >= 24.3 (package mesa-vulkan-drivers), plus the Vulkan loader (libvulkan1). Then rerun: bash scripts/setup.sh"
     fi
 fi
@@ -102,4 +102,4 @@ if [ "${PZ_TEST_TOOLS:-0}" = 1 ] && ! command -v Xvfb >/dev/null; then
         die "the tests need Xvfb (X virtual framebuffer) or a display; install it and rerun"
     fi
 fi
-say "ready: $("$PY" -m pz_activetrack.device_check --describe)"
+say "ready: $("$PY" -m pz_activetrack.tools.device_check --describe)"

@@ -2,7 +2,7 @@
 # The wheel works outside the checkout: build it from the working tree, install it with
 # its train extra into a fresh virtual environment, and from an empty folder run the demo
 # and an evaluation of a shipped tracker named by its bare name (found in the wheel's
-# package data, see pz_activetrack/home.py). Needs what scripts/setup.sh sets up (a Vulkan
+# package data, see pz_activetrack/tools/home.py). Needs what scripts/setup.sh sets up (a Vulkan
 # device); pip's cache and configuration are used as they are.
 #
 #   bash scripts/wheel_test.sh       # or: make test-wheel (CI: .ci/run)

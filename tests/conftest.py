@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from pz_activetrack import rendering
+from pz_activetrack.rendering import renderer
 
 ROOT = Path(__file__).resolve().parents[1]
 ARTIFACTS = Path(os.environ.get("PZ_TEST_ARTIFACTS", ROOT / "artifacts" / "tests"))
@@ -24,8 +24,8 @@ def _fast_tests_stay_off_the_simulator(request, monkeypatch):
         def refuse():
             raise AssertionError("a test marked fast opened SAPIEN's renderer; drop the fast mark")
 
-        monkeypatch.setattr(rendering, "get_renderer", refuse)
-        monkeypatch.setattr("pz_activetrack.world.get_renderer", refuse)
+        monkeypatch.setattr(renderer, "get_renderer", refuse)
+        monkeypatch.setattr("pz_activetrack.sim.scene.get_renderer", refuse)
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 
 import pz_activetrack
-from pz_activetrack import setups
+from pz_activetrack.envs import setups
 
 
 def rollout_digest(action_type: str, seed: int, steps: int, env=None, setup: str | None = None) -> str:

@@ -10,7 +10,7 @@ import pytest
 
 import pz_activetrack
 from pz_activetrack.config import TargetRewardConfig
-from pz_activetrack.rewards import target_reward
+from pz_activetrack.envs.rewards import target_reward
 
 SHAPED = TargetRewardConfig(zero_sum_with="negative", tracked_step_penalty=0.0, lost_bonus=1.0,
                             far_penalty_per_m=0.01, near_distance_m=0.6,
@@ -85,7 +85,7 @@ def two_rounds(tiny_tracker, tmp_path_factory):
 
 def test_alternating_rounds_save_and_reload_both_sides(two_rounds, tiny_tracker):
     from eval.runner import evaluate
-    from pz_activetrack.policies import SB3Policy
+    from pz_activetrack.policies.sb3 import SB3Policy
     from train.ppo import TrackerPPO
 
     cfg, out, result = two_rounds

@@ -1,4 +1,4 @@
-"""The helpers that keep a process's cores awake while its envs step (pz_activetrack.awake)."""
+"""The helpers that keep a process's cores awake while its envs step (pz_activetrack.rendering.awake)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from pz_activetrack import awake
+from pz_activetrack.rendering import awake
 
 linux_only = pytest.mark.skipif(not hasattr(os, "memfd_create") or not hasattr(os, "SCHED_IDLE"),
                                 reason="Linux only (memfd_create, SCHED_IDLE)")
@@ -52,7 +52,7 @@ def test_helpers_spin_on_their_core_at_idle_priority_only_while_touched():
 
 @linux_only
 def test_helpers_exit_when_the_process_that_started_them_dies():
-    probe = ("import os\nfrom pz_activetrack import awake\n"
+    probe = ("import os\nfrom pz_activetrack.rendering import awake\n"
              "w = awake.CoreWaker([sorted(os.sched_getaffinity(0))[0]])\nprint(w.pids[0], flush=True)\nos._exit(0)\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -65,7 +65,8 @@ def test_helpers_exit_when_the_process_that_started_them_dies():
 
 _EPISODE = """
 import hashlib, os, numpy as np
-from pz_activetrack import awake, setups
+from pz_activetrack.envs import setups
+from pz_activetrack.rendering import awake
 env = setups.make_env("setup2"); env.reset(seed=3)
 space = env.unwrapped.action_space("tracker_0"); space.seed(3)
 digest = hashlib.sha256()

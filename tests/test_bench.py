@@ -7,8 +7,8 @@ import json
 import pytest
 
 from benchmarks.bench import known_part, main, split_part
-from pz_activetrack.awake import KEEP_AWAKE_ENV
-from pz_activetrack.rendering import RENDER_AFFINITY_ENV
+from pz_activetrack.rendering.awake import KEEP_AWAKE_ENV
+from pz_activetrack.rendering.renderer import RENDER_AFFINITY_ENV
 
 
 def test_benchmark_reports_floor_env_ratio_reset_and_memory(tmp_path, capsys):

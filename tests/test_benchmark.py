@@ -46,9 +46,9 @@ from experiments.adversary import AdversaryConfig
 from experiments.exploit import EXPLOIT_SEED
 from experiments.seeds import SeedsConfig
 from experiments.sweep import SweepConfig
+from pz_activetrack.envs.setups import LADDER, PAPER_SETUPS
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.home import HOME_ENV
-from pz_activetrack.setups import LADDER, PAPER_SETUPS
+from pz_activetrack.tools.home import HOME_ENV
 from train.config import TrainConfig
 
 ROOT = Path(__file__).resolve().parents[1]

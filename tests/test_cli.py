@@ -9,8 +9,10 @@ import sys
 import pytest
 import tyro
 
-from pz_activetrack import home
-from pz_activetrack.cli import (
+from pz_activetrack.envs.setups import SETUPS
+from pz_activetrack.exceptions import OutputError
+from pz_activetrack.tools import home, runs
+from pz_activetrack.tools.cli import (
     LOG_INTERVAL_S,
     PROGRESS_ENV,
     QUIET_ENV,
@@ -22,9 +24,6 @@ from pz_activetrack.cli import (
     removed_if_unused,
     run_main,
 )
-from pz_activetrack.exceptions import OutputError
-from pz_activetrack.setups import SETUPS
-from train import runs
 from train.__main__ import TrainCommand
 from train.config import TrainConfig
 

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from pz_activetrack.home import HOME_ENV
-from pz_activetrack.rendering import RENDER_DEVICE_ENV
+from pz_activetrack.rendering.renderer import RENDER_DEVICE_ENV
+from pz_activetrack.tools.home import HOME_ENV
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,10 +71,10 @@ CASES = {
     "memory: unknown setup": (["benchmarks.memory", "--setup", "nope"], "invalid choice 'nope'", {}),
     "privileged_reference: out is a folder": (["benchmarks.privileged_reference", "--out", "a_folder"],
                                               "it is a folder", {}),
-    "demo: no Vulkan device": (["pz_activetrack.demo", "--max-cycles", "5", "--out", "dm"],
+    "demo: no Vulkan device": (["pz_activetrack.tools.demo", "--max-cycles", "5", "--out", "dm"],
                                "no Vulkan rendering device", NO_VULKAN),
-    "device_check: unknown flag": (["pz_activetrack.device_check", "--nope"], "unrecognized arguments", {}),
-    "device_check: no Vulkan device": (["pz_activetrack.device_check"], "no Vulkan rendering device", NO_VULKAN),
+    "device_check: unknown flag": (["pz_activetrack.tools.device_check", "--nope"], "unrecognized arguments", {}),
+    "device_check: no Vulkan device": (["pz_activetrack.tools.device_check"], "no Vulkan rendering device", NO_VULKAN),
 }
 
 

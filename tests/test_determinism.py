@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import pz_activetrack
-from pz_activetrack import setups
+from pz_activetrack.envs import setups
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rollout_digest import rollout_digest  # noqa: E402

@@ -1,4 +1,4 @@
-"""The robots' appearances (pz_activetrack.epuck_model), on SAPIEN's real renderer."""
+"""The robots' appearances (pz_activetrack.sim.epuck_model), on SAPIEN's real renderer."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ from PIL import Image
 from sapien import render
 
 from pz_activetrack.config import CameraConfig, EnvConfig, EpuckSpec
-from pz_activetrack.epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
-from pz_activetrack.epuck_model import ROBOT_APPEARANCES, body_color, detail_mesh
-from pz_activetrack.mask_shader import read_rgba
-from pz_activetrack.world import TARGET, TRACKER, TrackingWorld
+from pz_activetrack.rendering.mask_shader import read_rgba
+from pz_activetrack.sim.epuck import TARGET_COLOR, TRACKER_COLOR, Epuck
+from pz_activetrack.sim.epuck_model import ROBOT_APPEARANCES, body_color, detail_mesh
+from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.sim.world import TrackingWorld
 
 SPEC = EpuckSpec()
 AWAY = (-2.0, 0.0, 0.0)  # behind the tracker's camera

@@ -12,8 +12,8 @@ import pytest
 import pz_activetrack
 from eval.baselines import OPENCV_PACKAGE, PassiveTracker, PrivilegedBaseline, RandomTracker, VisualTracker
 from eval.runner import evaluate
-from pz_activetrack import setups
-from pz_activetrack.world import TrackingWorld
+from pz_activetrack.envs import setups
+from pz_activetrack.sim.world import TrackingWorld
 
 
 @pytest.mark.parametrize("x, y", [(0.2, 0.0), (0.3, 0.05), (0.25, -0.06), (0.5, 0.1), (0.15, 0.0)])

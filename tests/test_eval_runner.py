@@ -92,7 +92,7 @@ def test_tables_are_written_after_every_row_and_resume(tiny_trackers, tmp_path, 
 
 
 def test_target_specs_swap_the_target(tmp_path):
-    from pz_activetrack.targets import make_target, target_label
+    from pz_activetrack.policies.targets import make_target, target_label
     from scripted_targets import ConstantWheels, SwitchingWheels
 
     assert make_target(None) is None and make_target("setup") is None

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from pz_activetrack.config import EnvConfig, ObstacleSpec, WorldConfig
-from pz_activetrack.epuck import body_velocity, ideal_pose_after
-from pz_activetrack.world import TARGET, TRACKER, TrackingWorld
+from pz_activetrack.sim.epuck import body_velocity, ideal_pose_after
+from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.sim.world import TrackingWorld
 
 SECONDS = 10.0
 

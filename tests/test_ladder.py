@@ -13,8 +13,8 @@ import pytest
 from pettingzoo.test import parallel_api_test, seed_test
 
 import pz_activetrack
-from pz_activetrack import setups
 from pz_activetrack.config import EnvConfig, ObstacleSpec
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError
 
 sys.path.insert(0, str(Path(__file__).parent))

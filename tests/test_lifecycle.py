@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import pz_activetrack
-from pz_activetrack.world import TrackingWorld
+from pz_activetrack.sim.world import TrackingWorld
 
 
 def test_picklable_before_first_reset_and_builds_lazily(closing):
@@ -106,13 +106,13 @@ def test_no_vulkan_device_gives_an_error_naming_the_setup_command(tmp_path):
     assert "RAISED:" in result.stdout, result.stdout + result.stderr
     assert "bash scripts/setup.sh" in result.stdout
     assert "no Vulkan rendering device" in result.stdout
-    check = subprocess.run([sys.executable, "-m", "pz_activetrack.device_check"],
+    check = subprocess.run([sys.executable, "-m", "pz_activetrack.tools.device_check"],
                            capture_output=True, text=True, env=env, timeout=120)
     assert check.returncode == 2 and "bash scripts/setup.sh" in check.stderr and len(check.stderr.splitlines()) == 1
 
 
 def test_render_device_is_chosen_by_environment_variable():
-    from pz_activetrack.rendering import RENDER_DEVICE_ENV
+    from pz_activetrack.rendering.renderer import RENDER_DEVICE_ENV
 
     unknown = subprocess.run([sys.executable, "-c", NO_VULKAN], capture_output=True, text=True, timeout=120,
                              env={**os.environ, RENDER_DEVICE_ENV: "no-such-device"})

@@ -9,9 +9,9 @@ from gymnasium import spaces
 from pettingzoo.utils import parallel_to_aec
 
 import pz_activetrack
-from pz_activetrack import setups
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.state import HEADING, POSITION, ROBOT_STATE_SIZE, WHEELS
 from pz_activetrack.exceptions import InvalidActionError
-from pz_activetrack.state import HEADING, POSITION, ROBOT_STATE_SIZE, WHEELS
 
 
 def test_image_formats_are_the_same_pixels(closing):

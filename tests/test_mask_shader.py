@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pz_activetrack import mask_shader, setups
+from pz_activetrack.envs import setups
+from pz_activetrack.rendering import mask_shader
 
 
 def _play(setup: str, mask: bool, episodes: int, steps: int, shader: str = "minimal"):

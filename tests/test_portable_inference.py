@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pz_activetrack import setups
-from pz_activetrack.policies import SB3Policy
-from pz_activetrack.portable_inference import PortableActor, inference_environment
+from pz_activetrack.envs import setups
+from pz_activetrack.policies.portable_inference import PortableActor, inference_environment
+from pz_activetrack.policies.sb3 import SB3Policy
 from train.ppo import TrackerPPO
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -58,7 +58,7 @@ def test_other_kernels_give_the_same_action_bytes(frames, tmp_path):
     child = (
         "import sys, numpy as np\n"
         "from train.ppo import TrackerPPO\n"
-        "from pz_activetrack.portable_inference import PortableActor, inference_environment\n"
+        "from pz_activetrack.policies.portable_inference import PortableActor, inference_environment\n"
         f"actor = PortableActor(TrackerPPO.load({str(CONTINUOUS)!r}, device='cpu').policy)\n"
         f"frames = np.load({str(tmp_path / 'frames.npy')!r})\n"
         f"np.save({str(tmp_path / 'child.npy')!r}, np.stack([actor.act(f) for f in frames]))\n"

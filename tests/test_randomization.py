@@ -10,21 +10,16 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pz_activetrack.randomization import (
+from pz_activetrack.randomization.appearance import (
     SPLIT_HUE_RANGES_TURNS,
     SPLIT_TEXTURE_FAMILIES,
     SPLITS,
-    TEXTURE_FAMILIES,
-    TEXTURE_GENERATORS,
     EpisodeAppearance,
     RandomizationConfig,
-    _blur_taps,
-    _motion_blur,
-    _random_bits16,
-    camera_noise,
-    degrade,
     draw_appearance,
 )
+from pz_activetrack.randomization.camera import _blur_taps, _motion_blur, _random_bits16, camera_noise, degrade
+from pz_activetrack.randomization.textures import TEXTURE_FAMILIES, TEXTURE_GENERATORS
 
 pytestmark = pytest.mark.fast
 

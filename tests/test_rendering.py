@@ -13,9 +13,9 @@ import pytest
 from PIL import Image
 
 import pz_activetrack
-from pz_activetrack import rendering
-from pz_activetrack import world as world_module
-from pz_activetrack.epuck import TARGET_COLOR
+from pz_activetrack.rendering import renderer
+from pz_activetrack.sim import world as world_module
+from pz_activetrack.sim.epuck import TARGET_COLOR
 
 
 def red_mask(image: np.ndarray) -> np.ndarray:
@@ -89,11 +89,11 @@ def test_target_colour_is_distinct():
 
 _FOLLOW_PROBE = """
 import os, numpy as np, pz_activetrack
-from pz_activetrack import affinity, rendering
+from pz_activetrack.rendering import affinity, renderer
 env = pz_activetrack.parallel_env(); env.reset(seed=0)
-if "llvmpipe" not in rendering.device_summary():
+if "llvmpipe" not in renderer.device_summary():
     print("SKIP"); raise SystemExit
-follower = rendering._follower
+follower = renderer._follower
 assert follower is not None and follower.threads
 assert all(tid in affinity.thread_ids() for tid in follower.threads)
 allowed = os.sched_getaffinity(0)
@@ -120,7 +120,7 @@ def _probe(script: str, **env: str) -> str:
 def test_render_threads_follow_the_stepping_threads_core_when_asked():
     """With PZ_ACTIVETRACK_RENDER_AFFINITY=follow, lavapipe's threads are moved to the core
     the env steps on and follow it when it moves; the stepping thread is never restricted."""
-    result = _probe(_FOLLOW_PROBE, **{rendering.RENDER_AFFINITY_ENV: "follow"})
+    result = _probe(_FOLLOW_PROBE, **{renderer.RENDER_AFFINITY_ENV: "follow"})
     if result == "SKIP":
         pytest.skip("the renderer's threads follow only on lavapipe")
     assert result == "OK"
@@ -128,7 +128,7 @@ def test_render_threads_follow_the_stepping_threads_core_when_asked():
 
 _PIN_PROBE = """
 import os, numpy as np, pz_activetrack
-from pz_activetrack import affinity
+from pz_activetrack.rendering import affinity
 env = pz_activetrack.parallel_env(); env.reset(seed=0)
 env.step({"tracker_0": 12, "target_0": np.zeros(2)})
 masks = {tid: frozenset(os.sched_getaffinity(tid)) for tid in affinity.thread_ids()}
@@ -143,7 +143,7 @@ print(sorted(next(iter(masks.values())))[0])
 def test_pin_puts_every_thread_of_the_process_on_one_core():
     """With PZ_ACTIVETRACK_RENDER_AFFINITY=pin, the stepping thread and the renderer's threads
     share one core of those the process may use, and the env steps there."""
-    core = int(_probe(_PIN_PROBE, **{rendering.RENDER_AFFINITY_ENV: "pin"}))
+    core = int(_probe(_PIN_PROBE, **{renderer.RENDER_AFFINITY_ENV: "pin"}))
     assert core in os.sched_getaffinity(0)
 
 
@@ -151,16 +151,16 @@ def test_an_unknown_render_affinity_is_a_clear_error():
     probe = "import pz_activetrack\npz_activetrack.parallel_env().reset(seed=0)\n"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
                           cwd=Path(__file__).resolve().parents[1],
-                          env={**os.environ, rendering.RENDER_AFFINITY_ENV: "pinned"})
+                          env={**os.environ, renderer.RENDER_AFFINITY_ENV: "pinned"})
     assert done.returncode != 0
     assert "PZ_ACTIVETRACK_RENDER_AFFINITY='pinned': choose one of ('follow', 'free', 'pin')" in done.stderr
 
 
 def test_render_threads_stay_free_by_default():
-    probe = ("import numpy as np, pz_activetrack\nfrom pz_activetrack import rendering\n"
+    probe = ("import numpy as np, pz_activetrack\nfrom pz_activetrack.rendering import renderer\n"
              "env = pz_activetrack.parallel_env(); env.reset(seed=0)\n"
-             "env.step({'tracker_0': 12, 'target_0': np.zeros(2)})\nprint(rendering._follower is None)\n")
-    environment = {k: v for k, v in os.environ.items() if k != rendering.RENDER_AFFINITY_ENV}
+             "env.step({'tracker_0': 12, 'target_0': np.zeros(2)})\nprint(renderer._follower is None)\n")
+    environment = {k: v for k, v in os.environ.items() if k != renderer.RENDER_AFFINITY_ENV}
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300,
                           cwd=Path(__file__).resolve().parents[1], env=environment)
     assert done.returncode == 0, done.stderr[-2000:]

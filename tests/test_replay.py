@@ -3,7 +3,7 @@ the committed tables are those episodes.
 
 ``tests/data/replay_episodes.json`` holds, for one row of each shipped tracker (a table
 on setup 2 or the obstacle setup where there is one), its first episode as this version
-plays it: the learned policies act in float64 (:mod:`pz_activetrack.portable_inference`),
+plays it: the learned policies act in float64 (:mod:`pz_activetrack.policies.portable_inference`),
 so the episode is the same whatever kernels torch picks. A change of a reward term, a
 drive constant or the lost rule changes these episodes and fails the test. Rewrite them,
 after a change that is meant to change episodes, with::
@@ -26,8 +26,8 @@ from pathlib import Path
 import pytest
 
 from eval.runner import evaluate
-from pz_activetrack.atomic import write_json_atomic
-from pz_activetrack.portable_inference import inference_environment
+from pz_activetrack.policies.portable_inference import inference_environment
+from pz_activetrack.tools.atomic import write_json_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
 TABLES = ROOT / "results" / "tables" / "tables.json"  # one tracker per row: trackers/setup1_*

@@ -9,8 +9,8 @@ import pytest
 
 import pz_activetrack
 from pz_activetrack.config import EnvConfig
-from pz_activetrack.rewards import HintConstants, hint_reward, tracking_reward
-from pz_activetrack.tracking_error import angle_error_rad, distance_error_m
+from pz_activetrack.envs.rewards import HintConstants, hint_reward, tracking_reward
+from pz_activetrack.envs.tracking_error import angle_error_rad, distance_error_m
 
 
 @pytest.mark.fast

@@ -10,8 +10,8 @@ import pytest
 from pettingzoo.test import parallel_api_test, seed_test
 
 import pz_activetrack
-from pz_activetrack import setups
 from pz_activetrack.config import EnvConfig, TargetObservationConfig
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError, UnknownOptionError
 from scripted_targets import observation as layout
 

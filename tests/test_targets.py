@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import pz_activetrack
-from pz_activetrack import setups
 from pz_activetrack.config import ObstacleField
+from pz_activetrack.envs import setups
 from scripted_targets import ConstantWheels, ObstacleCourse, Policy, SwitchingWheels
 from scripted_targets import observation as layout
 
@@ -135,7 +135,7 @@ def test_obstacle_course_turns_away_from_the_nearer_side():
 def test_privileged_tracker_keeps_the_target_for_whole_episodes(setup, closing):
     """The task is solvable under the speed limits: the reference controller never
     loses a scripted target (2 seeded episodes of 1000 steps per setup)."""
-    from pz_activetrack.controllers import PrivilegedTracker
+    from pz_activetrack.policies.controllers import PrivilegedTracker
 
     env = closing(setups.make_parallel_env(setup))
     tracker, target = PrivilegedTracker(env.config), setups.target_policy(setup)
@@ -158,8 +158,8 @@ def test_ir_precheck_never_changes_the_readings(monkeypatch, closing):
     """The bounding-circle shortcut in ir_readings returns exactly what the 8 raycasts give."""
     import math
 
-    from pz_activetrack import setups
-    from pz_activetrack.world import TrackingWorld
+    from pz_activetrack.envs import setups
+    from pz_activetrack.sim.world import TrackingWorld
 
     env = closing(setups.make_parallel_env("obstacles", world={"arena_size_m": 4.0}))
     rng = np.random.default_rng(5)

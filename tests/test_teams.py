@@ -15,9 +15,9 @@ from pettingzoo.test import api_test, parallel_api_test, seed_test
 from pettingzoo.utils import parallel_to_aec
 
 import pz_activetrack
-from pz_activetrack import setups
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.vector import VectorTrackingEnv
+from pz_activetrack.vector.arenas import VectorTrackingEnv
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rollout_digest import rollout_digest  # noqa: E402

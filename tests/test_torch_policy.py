@@ -1,4 +1,4 @@
-"""Torch exports (pz_activetrack.torch_policy): what python -m train.rllib writes and python -m
+"""Torch exports (pz_activetrack.policies.torch_policy): what python -m train.rllib writes and python -m
 eval loads without Ray, as trackers and as targets."""
 
 from __future__ import annotations
@@ -11,11 +11,12 @@ import torch
 from gymnasium import spaces
 
 from eval.runner import evaluate, make_tracker, tracker_env_kwargs, training_setup
-from pz_activetrack import setups
 from pz_activetrack.config import EnvConfig
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import CheckpointError
-from pz_activetrack.targets import is_torch_export, make_target, target_env_kwargs, target_label
-from pz_activetrack.torch_policy import (
+from pz_activetrack.policies.export_files import is_torch_export
+from pz_activetrack.policies.targets import make_target, target_env_kwargs, target_label
+from pz_activetrack.policies.torch_policy import (
     FORMAT,
     ActorCritic,
     NetworkSpec,
@@ -24,7 +25,7 @@ from pz_activetrack.torch_policy import (
     read_config,
     save_export,
 )
-from train.runs import model_path
+from pz_activetrack.tools.runs import model_path
 
 IMAGE = spaces.Box(0.0, 1.0, (3, 64, 64), np.float32)
 TARGET_OBS = spaces.Box(-15.0, 15.0, (15,), np.float32)

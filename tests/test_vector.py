@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from pz_activetrack import awake, setups
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.gym_tracker import TrackerEnv
 from pz_activetrack.exceptions import ConfigError, EpisodeStateError, InvalidActionError
-from pz_activetrack.gym_tracker import TrackerEnv
-from pz_activetrack.vector import VectorTrackingEnv
-from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
+from pz_activetrack.rendering import awake
+from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 
 @pytest.mark.parametrize("setup", ["setup2", "obstacles"])
@@ -279,7 +280,7 @@ def test_workers_run_under_batch_scheduling_unless_told_not_to(closing):
 
 
 def _helpers_of(pid: int) -> list[int]:
-    """Child processes of ``pid`` named like pz_activetrack.awake's helpers."""
+    """Child processes of ``pid`` named like pz_activetrack.rendering.awake's helpers."""
     children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
     return [int(c) for c in children
             if Path(f"/proc/{c}/comm").exists() and Path(f"/proc/{c}/comm").read_text().strip() == "pz-awake"]

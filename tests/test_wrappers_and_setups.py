@@ -12,9 +12,10 @@ from PIL import Image
 from stable_baselines3.common.env_checker import check_env
 
 import pz_activetrack
-from pz_activetrack import CheckpointError, InvalidActionError, setups
-from pz_activetrack.policies import SB3Policy
-from pz_activetrack.wrappers import PolicyAgentWrapper, derived_seed
+from pz_activetrack import CheckpointError, InvalidActionError
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.wrappers import PolicyAgentWrapper, derived_seed
+from pz_activetrack.policies.sb3 import SB3Policy
 from scripted_targets import ConstantWheels
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import tyro
 
-from pz_activetrack.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 from pz_activetrack.exceptions import RunNotFoundError
-from pz_activetrack.targets import make_target
+from pz_activetrack.policies.targets import make_target
+from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
 
 from .config import TrainConfig
 from .run import train

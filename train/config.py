@@ -19,8 +19,8 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from pz_activetrack.config import ACTION_TYPES, REWARD_TYPES
+from pz_activetrack.envs.setups import SETUPS, env_kwargs
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.setups import SETUPS, env_kwargs
 
 DEFAULTS_FILE = Path(__file__).with_name("defaults.json")
 NORMALIZATIONS = ("auto", "minmax", "vecnormalize", "none")
@@ -121,7 +121,7 @@ class TrainConfig:
     """EnvConfig fields that differ from the setup's (not on the command line)"""
     target: str | None = None
     """target instead of the setup's scripted one: a scripted name, module:Class, a saved model, or
-    mix:A,B,... drawing one per episode (pz_activetrack.targets)"""
+    mix:A,B,... drawing one per episode (pz_activetrack.policies.targets)"""
     init_from: str | None = None
     """a tracker model.zip whose weights start this run (same action type and network)"""
 
@@ -171,7 +171,7 @@ class TrainConfig:
         return self.reward_normalization == "vecnormalize"
 
     def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for the environment (``pz_activetrack.setups.make_env``)."""
+        """Keyword arguments for the environment (``pz_activetrack.envs.setups.make_env``)."""
         return {"action_type": self.action_type, "reward": self.reward, **self.env_overrides}
 
     def world_max_cycles(self) -> int:

@@ -1,6 +1,6 @@
 """The training pipeline's environment: setup env -> SuperSuit -> SB3 vector env.
 
-    tracker-only ParallelEnv (pz_activetrack.setups.make_env: the setup's target policy
+    tracker-only ParallelEnv (pz_activetrack.envs.setups.make_env: the setup's target policy
     swapped in by PolicyAgentWrapper)
       -> [supersuit.frame_stack_v1, if frame_stack > 1]
       -> supersuit.pettingzoo_env_to_vec_env_v1
@@ -41,12 +41,14 @@ from pettingzoo.utils import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-from pz_activetrack import rendering, setups
-from pz_activetrack.affinity import pin_process, usable_cores
+from pz_activetrack.envs import setups
+from pz_activetrack.envs.setups import make_tracker_parallel_env
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.targets import make_target, target_env_kwargs
-from pz_activetrack.vector import VectorTrackingEnv
-from pz_activetrack.vector_env import VectorEnvOptions, make_vector_env
+from pz_activetrack.policies.targets import make_target, target_env_kwargs
+from pz_activetrack.rendering import renderer
+from pz_activetrack.rendering.affinity import pin_process, usable_cores
+from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 from .config import VEC_BACKENDS
 
@@ -163,7 +165,7 @@ class _SeededVecEnv(VecEnv):
 
 
 class ArenaSB3VecEnv(_SeededVecEnv):
-    """:class:`pz_activetrack.vector.VectorTrackingEnv` (N arenas in this process) as an
+    """:class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (N arenas in this process) as an
     SB3 ``VecEnv``, with the same conventions as :class:`SeededSB3VecEnv`: seed at the
     first reset (arena ``i`` gets ``seed + i``, as SuperSuit's copy ``i``), boolean
     dones, ``terminal_observation`` and ``TimeLimit.truncated`` in the infos."""
@@ -198,7 +200,7 @@ class ArenaSB3VecEnv(_SeededVecEnv):
 
 
 class WorkerSB3VecEnv(_SeededVecEnv):
-    """:class:`pz_activetrack.vector_env.TrackingVectorEnv` (arenas in worker processes,
+    """:class:`pz_activetrack.vector.vector_env.TrackingVectorEnv` (arenas in worker processes,
     results in shared memory) as an SB3 ``VecEnv``, with the conventions of
     :class:`ArenaSB3VecEnv`: seed at the first reset (env ``i`` gets ``seed + i``),
     boolean dones, and for an env that ended its last step's info with
@@ -245,15 +247,6 @@ def _info_dicts(infos: dict, count: int) -> list[dict]:
             for i in range(count)]
 
 
-def make_tracker_parallel_env(setup: str, env_kwargs: dict, frame_stack: int = 1, target_policy=None):
-    """The tracker-only ParallelEnv of a setup (its own target policy, or ``target_policy``),
-    with optional frame stacking."""
-    env = setups.make_env(setup, target_policy_override=target_policy, **env_kwargs)
-    if frame_stack > 1:
-        env = ss.frame_stack_v1(env, frame_stack)
-    return env
-
-
 def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
                  frame_stack: int = 1, target: str | None = None, backend: str = "supersuit",
                  pin_workers: bool = True):
@@ -282,7 +275,7 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
     if backend not in VEC_BACKENDS:
         raise ValueError(f"backend must be one of {VEC_BACKENDS}, got {backend!r}")
 
-    if n_cpus > 1 and rendering.renderer_exists():
+    if n_cpus > 1 and renderer.renderer_exists():
         raise RuntimeError(
             "SuperSuit starts its worker processes by fork, and this process already created SAPIEN's "
             "Vulkan renderer: the workers would hang. Build multi-process vector envs before any env of "

@@ -44,7 +44,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from pz_activetrack.torch_policy import paper_convs
+from pz_activetrack.policies.torch_policy import paper_convs
 
 FC_SIZES = (256, 64)  # the two hidden fully connected layers; the third is the output
 SQUASHES = ("sample", "mean")

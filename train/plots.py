@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from pz_activetrack.atomic import atomic_output
+from pz_activetrack.tools.atomic import atomic_output
 
 
 def _smooth(values: np.ndarray, window: int) -> np.ndarray:

@@ -5,10 +5,10 @@ policy (Ray RLlib, multi-agent, new API stack), on any setup by name.
     python -m train.rllib --out runs/selfplay --resume --iterations 150      # continue, extend
     ray start --head && python -m train.rllib --address auto --num-env-runners 8   # a cluster
 
-Both agents act in ``pz_activetrack.setups.make_parallel_env(setup)`` (the setup's world,
+Both agents act in ``pz_activetrack.envs.setups.make_parallel_env(setup)`` (the setup's world,
 no scripted target) with the rewards the env gives: the tracker's reward and the
 target's ``-1 x`` it (zero-sum). Policies, networks as the paper's (separate actor and
-critic, :mod:`pz_activetrack.torch_policy`): ``tracker`` (the CNN, on the image as the
+critic, :mod:`pz_activetrack.policies.torch_policy`): ``tracker`` (the CNN, on the image as the
 env gives it with ``image_layout="chw"``, ``image_dtype="float32"``) and ``target`` (a
 64-64 tanh MLP on its 15 floats). RLlib's catalog cannot build them (its CNN has no
 pooling), hence :class:`PaperRLModule`.
@@ -17,7 +17,7 @@ Written to ``--out``: ``config.json`` (this run's config), ``progress.csv`` and 
 logs (``tb/``) per iteration, ``checkpoint/`` (RLlib's, every ``checkpoint_every``
 iterations and at the end: ``--resume`` continues from it) and ``export/`` (the learned
 tracker and target as torch exports that ``python -m eval`` loads without Ray:
-:mod:`pz_activetrack.torch_policy`), rewritten with every checkpoint.
+:mod:`pz_activetrack.policies.torch_policy`), rewritten with every checkpoint.
 
 Sampling scales over ``--num-env-runners`` processes (0: in this process), on this
 machine or on a Ray cluster joined with ``--address``; the learner stays in this process.
@@ -54,19 +54,19 @@ from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 from ray.tune.registry import register_env
 from tensorboardX import SummaryWriter
 
-from pz_activetrack import setups
-from pz_activetrack.cli import parse, run_main
+from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
-from pz_activetrack.torch_policy import ActorCritic, NetworkSpec, save_export
-from pz_activetrack.world import TARGET, TRACKER
+from pz_activetrack.policies.torch_policy import ActorCritic, NetworkSpec, save_export
+from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.tools.cli import parse, run_main
+from pz_activetrack.tools.runs import git_commit, package_versions
 
 from .config import ActionTypeName, RewardName, SetupName
-from .runs import git_commit, package_versions
 
 PROG = "python -m train.rllib"
 ENV_NAME = "pz_activetrack_setup"
 POLICIES = ("tracker", "target")
-# The networks of the two policies (pz_activetrack.torch_policy.NetworkSpec fields)
+# The networks of the two policies (pz_activetrack.policies.torch_policy.NetworkSpec fields)
 NETWORKS = {
     "tracker": {"encoder": "paper_cnn", "hidden": (256, 64), "activation": "relu"},
     "target": {"encoder": "none", "hidden": (64, 64), "activation": "tanh"},
@@ -84,7 +84,7 @@ class RLlibConfig:
     """Multi-agent PPO of tracker and target (saved as config.json["train"])."""
 
     setup: SetupName = "setup1"
-    """world of the episodes (pz_activetrack.setups; its scripted target is not used: the target learns)"""
+    """world of the episodes (pz_activetrack.envs.setups; its scripted target is not used: the target learns)"""
     action_type: ActionTypeName = "discrete"
     """tracker action space (the target's is always 2 continuous wheel speeds)"""
     reward: RewardName = "td"
@@ -186,7 +186,7 @@ def policy_of(agent_id: str, episode: Any = None, **kwargs: Any) -> str:
 
 
 class PaperRLModule(TorchRLModule, ValueFunctionAPI):
-    """RLlib's view of :class:`pz_activetrack.torch_policy.ActorCritic`: the actor gives the
+    """RLlib's view of :class:`pz_activetrack.policies.torch_policy.ActorCritic`: the actor gives the
     action-distribution inputs (RLlib picks Categorical or DiagGaussian from the action
     space), the critic the value. The whole network is kept in the env runners too (they
     ignore ``inference_only``), so their copy equals the learner's after each sync."""
@@ -327,7 +327,8 @@ def export_policies(algo, config: RLlibConfig, out: Path, iteration: int, env_st
         state = {k.removeprefix("net."): torch.from_numpy(np.asarray(v)) for k, v in weights[policy].items()}
         network.load_state_dict(state)
         extra = {"role": policy}
-        if policy == "target":  # what eval's target loader gives the env (pz_activetrack.targets.target_env_kwargs)
+        # what eval's target loader gives the env (pz_activetrack.policies.targets.target_env_kwargs)
+        if policy == "target":
             extra["target_env"] = {"target_max_wheel_fraction": config.target_max_wheel_fraction}
         folders[policy] = save_export(out / "export" / f"{out.name}_{policy}", network, {**common, **extra})
     env.close()

@@ -26,18 +26,18 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import VecNormalize
 
-from pz_activetrack.atomic import atomic_output, write_json_atomic, write_text_atomic
-from pz_activetrack.cli import progress_bar
 from pz_activetrack.config import EnvConfig
+from pz_activetrack.envs.setups import env_kwargs
 from pz_activetrack.exceptions import CheckpointError, RunExistsError, RunNotFoundError
-from pz_activetrack.setups import env_kwargs
+from pz_activetrack.tools.atomic import atomic_output, write_json_atomic, write_text_atomic
+from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.runs import git_commit, load_model, package_versions, save_model_atomic
 
 from .config import TrainConfig
 from .envs import make_vec_env
 from .network import TrackerPolicy, bfloat16_is_fast, use_bfloat16
 from .plots import plot_learning_curve
 from .ppo import TrackerPPO
-from .runs import git_commit, load_model, package_versions, save_model_atomic
 
 
 def seed_everything(seed: int) -> None:

@@ -1,14 +1,14 @@
 """MkDocs hooks for the pz-activetrack site (``hooks:`` in ``mkdocs.yml``).
 
 * ``<!-- env-docstring -->`` in a page is replaced by the module docstring of
-  ``pz_activetrack/env.py``, read with :mod:`ast` (the package is not imported, so the
+  ``pz_activetrack/envs/env.py``, read with :mod:`ast` (the package is not imported, so the
   site builds without SAPIEN or a Vulkan device), converted from reST inline markup to
   Markdown, with its headings moved to level 2.
 * ``<!-- bench-table -->`` is replaced by the Markdown table that ``python -m
   benchmarks.bench`` recorded in ``benchmarks/results/bench.json``.
 * ``<!-- setups-levels -->`` is replaced by the documentation of every setup beyond the
   paper's (task description, randomisations, success conditions) from
-  :func:`pz_activetrack.setups.describe`, with each one's pictures from
+  :func:`pz_activetrack.envs.setups.describe`, with each one's pictures from
   ``docs/assets/levels`` (``python scripts/level_pictures.py``). This is the one part that
   imports the package: the setups are defined in code, in one place.
 * Media files that live outside ``docs/`` (videos and plots under ``results/``,
@@ -35,7 +35,7 @@ ENV_MARKER = "<!-- env-docstring -->"
 # <!-- bench-table --> (benchmarks/results/bench.json) or <!-- bench-table: other.json -->
 BENCH_PATTERN = r"<!-- bench-table(?::\s*(\S+))?\s*-->"
 SETUPS_MARKER = "<!-- setups-levels -->"
-ENV_MODULE = Path("pz_activetrack") / "env.py"
+ENV_MODULE = Path("pz_activetrack") / "envs" / "env.py"
 BENCH_JSON = Path("benchmarks") / "results" / "bench.json"
 ASSETS = "assets"
 MEDIA_GLOBS = ("results/**/*.mp4", "results/**/*.png", "trackers/*/learning_curve.png", "targets/*/learning_curve.png")
@@ -122,7 +122,7 @@ def on_page_markdown(markdown, page, config, files):
 def setups_markdown() -> str:
     """Every setup beyond the paper's, documented, with its pictures."""
     # imported here: the rest of the site builds from files alone, and only this page needs the package
-    from pz_activetrack import setups
+    from pz_activetrack.envs import setups
 
     parts = []
     for name in setups.SETUPS:
