@@ -6,7 +6,7 @@ spare speed. Wheel speeds are drawn uniformly from ``speed_range`` (fractions of
 6.28 rad/s limit), by default [0.2, 0.6]: the target always drives forwards at 0.026 to
 0.077 m/s (20-60 % of the tracker's 0.129 m/s), along circles of radius >= 0.052 m
 (never straight except by chance), turning at most 0.99 rad/s. The privileged
-controller of :mod:`pz_activetrack.controllers` keeps such targets in view for whole
+controller of :mod:`pz_activetrack.policies.controllers` keeps such targets in view for whole
 episodes (see tests).
 """
 
