@@ -1,5 +1,17 @@
 """The PettingZoo environment: two e-pucks, a tracker and a target.
 
+| | |
+|---|---|
+| Import | ``import pz_activetrack; env = pz_activetrack.parallel_env()`` (AEC: ``pz_activetrack.env()``) |
+| Actions | tracker: discrete (default) or continuous; target: continuous |
+| Parallel API | yes |
+| Agents | ``agents = ['tracker_0', 'target_0']`` (teams: ``tracker_0..N-1``, ``target_0..M-1``) |
+| Action shape | tracker ``Discrete(25)`` or ``(2,)``; target ``(2,)`` |
+| Action values | tracker ``[0, 24]`` or ``[-1, 1]``; target ``[-f, f]``, ``f = target_max_wheel_fraction`` |
+| Observation shape | tracker ``(64, 64, 3)``; target ``(15,)`` (+2 per scan ray, +2 with the tracker's view) |
+| Observation values | tracker ``[0, 255]`` uint8; target float32 (table below) |
+| State shape | ``(6 * robots + 1,)``: ``(13,)`` for one tracker and one target |
+
 ## Description
 
 Active visual tracking after "Temporal Difference Rewards for End-to-end Vision-based
@@ -99,11 +111,10 @@ All drawn from the generator seeded by ``reset(seed=...)``.
 
 ## Distractors
 
-``world={"distractors": n}`` adds n e-pucks that are not agents: drawn like the target,
-physical, and driven by a scripted policy (``WorldConfig.distractor_policy``, default
-:class:`scripted_targets.Wander`, which keeps 0.3-1.0 m from the target) that observes
-the target's observation layout about itself with the target as its anchor. They start
-0.4-0.8 m from the target, off the tracker-target line, with seeds derived from the
+``world={"distractors": n}`` adds n e-pucks that are not agents: drawn like the target, physical, and driven by
+a scripted policy (``WorldConfig.distractor_policy``, default :class:`scripted_targets.Wander`, which keeps
+0.3-1.0 m from the target) that observes the target's observation layout about itself with the target as its
+anchor. They start 0.4-0.8 m from the target, off the tracker-target line, with seeds derived from the
 episode's.
 
 ## Teams
@@ -125,15 +136,13 @@ above, with indices 2-5 describing the **nearest tracker** still in the episode.
   when no target is visible in any tracker's camera (the lost rule above, for the
   team), or at ``max_cycles``.
 
-Infos per agent: a tracker's describe its own pair and carry its reward terms
-(``reward_distance + reward_angle`` = its reward); a target's repeat its first
-follower's still in the episode and add ``reward_zero_sum + reward_shaping`` = its
-reward. **Start poses** with teams: target j at the arena centre (M = 1) or on a ring of
-``TEAM_RING_M`` (0.5 m) around it, evenly spaced with a random offset and jitter, any
-heading; the trackers that follow target j around it at the start distance
-(0.2 +- 0.02 m), evenly spaced in angle, each facing it within the bearing jitter, so
-that no two robots overlap. The named setups ``teams_2v2`` (fixed), ``teams_4v2``
-(coverage) and ``teams_4v4`` (fixed) use setup 2's arena and scripted targets.
+Infos per agent: a tracker's describe its own pair and carry its reward terms (``reward_distance +
+reward_angle`` = its reward); a target's repeat its first follower's still in the episode and add
+``reward_zero_sum + reward_shaping`` = its reward. **Start poses** with teams: target j at the arena centre (M =
+1) or on a ring of ``TEAM_RING_M`` (0.5 m) around it, evenly spaced with a random offset and jitter, any
+heading; the trackers that follow target j around it at the start distance (0.2 +- 0.02 m), evenly spaced in
+angle, each facing it within the bearing jitter, so that no two robots overlap. The named setups ``teams_2v2``
+(fixed), ``teams_4v2`` (coverage) and ``teams_4v4`` (fixed) use setup 2's arena and scripted targets.
 
 ## Global state
 
