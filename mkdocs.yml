@@ -27,6 +27,7 @@ nav:
   - Training: training.md
   - Evaluation: evaluation.md
   - Benchmark: benchmark.md
+  - Datasets and imitation: datasets.md
   - Results: results.md
   - Learned and adversarial targets: adversarial.md
   - MARL libraries: marl.md

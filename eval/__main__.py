@@ -1,7 +1,8 @@
 """``python -m eval``: evaluate trackers (``run``), reproduce the paper's tables
 (``tables``), play every tracker against every target (``matrix``), the newcomer's
-quick look at the shipped trackers (``demo``), or score a tracker on the benchmark
-protocol (``benchmark``, ``compare``, ``leaderboard``: docs/benchmark.md). Examples::
+quick look at the shipped trackers (``demo``), score a tracker on the benchmark
+protocol (``benchmark``, ``compare``, ``leaderboard``: docs/benchmark.md), or record a
+tracker's episodes as a dataset (``record``: docs/datasets.md). Examples::
 
     python -m eval run --tracker setup1_discrete_td --setup setup2 --videos 2 --out results/td_setup2
     python -m eval run --tracker passive --setup obstacles --target runs/adversary/model.zip
@@ -10,6 +11,7 @@ protocol (``benchmark``, ``compare``, ``leaderboard``: docs/benchmark.md). Examp
     python -m eval demo
     python -m eval benchmark --tracker setup1_discrete_td --out results/benchmark/setup1_discrete_td
     python -m eval compare results/benchmark/setup1_discrete_td results/benchmark/privileged
+    python -m eval record --tracker privileged --setup crowd_train --episodes 100 --format minari --out datasets
 
 A bare tracker or target name (``setup1_discrete_td``) names a shipped one, found through
 :mod:`pz_activetrack.tools.home`. What can be checked (the output folder, every tracker and
@@ -40,6 +42,8 @@ from .benchmark import run_benchmark
 from .matrix import build_matrix
 from .matrix import to_markdown as matrix_markdown
 from .plots import plot_errors, plot_trajectory
+from .record import DATASET_SEED_START, RecordSpec
+from .record_minari import record_minari
 from .runner import BASELINES, EVAL_SEED_START, evaluate, learned_tracker_model, training_setup
 from .scorecard import compare, leaderboard, load_card
 from .tables import REWARDS, TABLES, build_tables, to_markdown
@@ -55,10 +59,12 @@ LADDER_BASELINES = ("random", "privileged", "passive", "csrt")
 DESCRIPTION = ("Evaluate trackers with the paper's metrics: run (one tracker, one setup or target), tables (the "
                "paper's Tables II-VI), matrix (trackers x targets), ladder (trackers x the ladder's levels), demo "
                "(the shipped setup-1 trackers); benchmark (a score card on protocol v1), compare (two score cards), "
-               "leaderboard (a table of score cards).")
+               "leaderboard (a table of score cards); record (a tracker's episodes as a dataset).")
 TableName = Literal[tuple(TABLES)]  # type: ignore[valid-type]
 TableRowName = Literal[(*REWARDS, *BASELINES)]  # type: ignore[valid-type]
 TeamSetupName = Literal[tuple(TEAMS)]  # type: ignore[valid-type]
+RECORDERS = {"minari": record_minari}  # dataset formats: the writer of each
+RecordFormat = Literal[tuple(RECORDERS)]  # type: ignore[valid-type]
 
 
 @dataclass(frozen=True)
@@ -276,12 +282,47 @@ class LeaderboardCommand(OutputOptions):
             raise ConfigError("give at least one score card")
 
 
+@dataclass(frozen=True)
+class Record(OutputOptions):
+    """Record a tracker's episodes as a dataset for offline learning: its images, actions and rewards, and the
+    ground truth of every frame (docs/datasets.md)."""
+
+    tracker: str = field(kw_only=True)
+    """a shipped tracker's NAME, a run folder, a model.zip, or a baseline: random, privileged, passive, csrt, kcf"""
+    out: Path = field(kw_only=True)
+    """datasets root (minari: the folder MINARI_DATASETS_PATH names when loading); the dataset is a folder in it"""
+    format: RecordFormat = "minari"
+    """dataset format"""
+    setup: SetupName | None = None
+    """world and default target (None: the tracker's training setup); one tracker and one target, no team setup"""
+    target: str | None = None
+    """target instead of the setup's (as in eval run)"""
+    action_type: ActionTypeName = "discrete"
+    """action space of a baseline (learned trackers use their own)"""
+    episodes: int = 10
+    """episodes to record"""
+    seed_start: int = DATASET_SEED_START
+    """seed of the first episode (episode i uses seed_start + i; default: above every training and eval seed)"""
+    max_cycles: int | None = None
+    """shorter episodes (None: the setup's 1000)"""
+    name: str | None = None
+    """dataset name (default <setup>-<tracker>[-<target>]); -v0 is appended unless it ends in -v<version>"""
+    overwrite: tyro.conf.FlagCreatePairsOff[bool] = False
+    """replace a dataset of the same name in --out"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.max_cycles is not None and self.max_cycles < 1:
+            raise ConfigError(f"--max-cycles must be >= 1, got {self.max_cycles}")
+
+
 Command = (Annotated[Run, tyro.conf.subcommand("run")] | Annotated[Tables, tyro.conf.subcommand("tables")]
            | Annotated[Matrix, tyro.conf.subcommand("matrix")] | Annotated[Ladder, tyro.conf.subcommand("ladder")]
            | Annotated[Teams, tyro.conf.subcommand("teams")] | Annotated[Demo, tyro.conf.subcommand("demo")]
            | Annotated[Benchmark, tyro.conf.subcommand("benchmark")]
            | Annotated[Compare, tyro.conf.subcommand("compare")]
-           | Annotated[LeaderboardCommand, tyro.conf.subcommand("leaderboard")])
+           | Annotated[LeaderboardCommand, tyro.conf.subcommand("leaderboard")]
+           | Annotated[Record, tyro.conf.subcommand("record")])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -303,6 +344,8 @@ def main(argv: list[str] | None = None) -> int:
             return _compare(command)
         if isinstance(command, LeaderboardCommand):
             return _leaderboard(command)
+        if isinstance(command, Record):
+            return _record(command)
         return _demo(command)
 
     return run_main(PROG, body, argv)
@@ -346,6 +389,21 @@ def _leaderboard(c: LeaderboardCommand) -> int:
     check_writable_file(c.out)
     leaderboard(cards, c.out)
     info(f"written: {c.out} and its plots")
+    return 0
+
+
+def _record(c: Record) -> int:
+    tracker, target = _tracker(c.tracker), _target(c.target)
+    overrides = {"max_cycles": c.max_cycles} if c.max_cycles else {}
+    spec = RecordSpec(tracker, c.setup or training_setup(tracker), target, c.action_type, c.episodes, c.seed_start,
+                      overrides)
+    shared = spec.shared_seeds()
+    if shared:
+        info(f"note: seeds {spec.seeds.start}-{spec.seeds.stop - 1} are also {' and '.join(shared)} seeds")
+    result = RECORDERS[c.format](spec, c.out, c.name, c.overwrite, progress=True)
+    info(f"written: {result['path']} ({result['episodes']} episodes, {result['steps']} steps, "
+         f"{result['size_bytes'] / 1e6:.1f} MB, {result['wall_s']} s); load it with "
+         f"MINARI_DATASETS_PATH={c.out} and minari.load_dataset({result['dataset_id']!r})")
     return 0
 
 
