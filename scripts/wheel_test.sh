@@ -73,7 +73,7 @@ for script in train eval sweep ship adversary bench demo; do
     [ -x "$BIN/pz-activetrack-$script" ] || die "no console script pz-activetrack-$script"
 done
 "$BIN/python" - <<'EOF' || die "the installed package does not find its shipped trackers"
-from pz_activetrack import home
+from pz_activetrack.tools import home
 assert home.checkout() is None and home.home() == home.INSTALLED_HOME, home.home()
 assert "setup1_discrete_td" in home.shipped(home.trackers_dir()), home.trackers_dir()
 assert "adversary_discrete_negative" in home.shipped(home.targets_dir()), home.targets_dir()
