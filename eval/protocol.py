@@ -57,6 +57,10 @@ class SeedRange:
         return self.start < other.stop and other.start < self.stop
 
 
+# Recorded datasets' episodes (python -m eval record) start here: above the evaluation seeds,
+# so that no dataset episode is one a tracker trained on it is later scored on.
+DATASET_SEED_START = 2_000_000
+
 # Every seed range the code uses to reset an env, other than the evaluation's. A training
 # seeds only the first reset of each env copy (seed + copy index); its later episodes go
 # on with the env's own generator, so they reuse no reset seed at all.
@@ -68,6 +72,8 @@ RESERVED_SEED_RANGES = (
     SeedRange("validation", VALIDATION_SEED_START, EVAL_SEED_START,
               "eval.runner.VALIDATION_SEED_START: experiments.sweep's validation episodes, the visual baselines' "
               "image scale (500000-500014)"),
+    SeedRange("datasets", DATASET_SEED_START, 2 * DATASET_SEED_START,
+              "python -m eval record's default seeds (DATASET_SEED_START + i)"),
 )
 
 

@@ -43,14 +43,10 @@ from pz_activetrack.sim.scene import TRACKER
 from pz_activetrack.tools.cli import progress_bar
 from pz_activetrack.tools.runs import git_commit
 
-from .protocol import RESERVED_SEED_RANGES, SeedRange
+from .protocol import DATASET_SEED_START, RESERVED_SEED_RANGES, SeedRange
 from .runner import EVAL_SEED_START, make_tracker, tracker_env_kwargs
 
 ENV_ID = "pz_activetrack/RecordedTracker-v0"
-# Dataset episodes start here: above the training seeds (0, ...), the validation seeds
-# (500000, ...) and the evaluation seeds (1000000, ...), so that no dataset episode is one
-# that a tracker trained on it is later scored on.
-DATASET_SEED_START = 2_000_000
 EVALUATION_SEEDS = SeedRange("evaluation", EVAL_SEED_START, DATASET_SEED_START,
                              "python -m eval run / tables / matrix / benchmark (EVAL_SEED_START + i)")
 NO_BOX = (-1, -1, -1, -1)  # target_bbox_px of a frame without a single target pixel
@@ -180,7 +176,8 @@ class RecordSpec:
 
     def shared_seeds(self) -> list[str]:
         """The names of the other seed ranges (training, validation, evaluation) these episodes' seeds meet."""
-        return [r.name for r in (*RESERVED_SEED_RANGES, EVALUATION_SEEDS) if r.overlaps(self.seeds)]
+        others = [r for r in RESERVED_SEED_RANGES if r.name != "datasets"]  # a dataset's own range is fine
+        return [r.name for r in (*others, EVALUATION_SEEDS) if r.overlaps(self.seeds)]
 
     def env_spec_kwargs(self) -> dict:
         """The :class:`RecordedTrackerEnv` arguments (JSON) that build the env of
