@@ -36,7 +36,7 @@ from pz_activetrack.tools.cli import check_writable, progress_bar, removed_if_un
 from pz_activetrack.tools.runs import git_commit, package_versions, run_config
 
 from .protocol import CONTACT_TOLERANCE_M, EPISODES, QUICK_EPISODES, Level, definition, protocol_levels
-from .runner import BASELINES, EpisodeRunner, learned_tracker_model, tracker_env_kwargs
+from .runner import BASELINES, EpisodeRunner, learned_tracker_model, one_torch_thread, tracker_env_kwargs
 from .scorecard import StepRecord, build_card, contact_kind, episode_scores, write_card
 
 CLASS_SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -179,16 +179,14 @@ _WORKER_ERROR: BaseException | None = None
 
 
 def _init_worker(args) -> None:
-    # as eval.runner's workers: one thread each, and an error kept for the first task (an
-    # initializer that raises makes the pool start new workers forever)
+    # as eval.runner's workers: an error kept for the first task (an initializer that raises
+    # makes the pool start new workers forever), one torch thread where a learned policy runs
     global _WORKER, _WORKER_ERROR
-    import torch  # optional dependency: the train extra (a score card records its inference settings)
-
-    torch.set_num_threads(1)
     try:
         _WORKER = BenchmarkRunner(*args)
     except Exception as exc:
         _WORKER_ERROR = exc
+    one_torch_thread()
 
 
 def _play_one(seed: int) -> tuple[dict, dict]:

@@ -227,9 +227,9 @@ def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path 
 def harden_tracker(cfg: AdversaryConfig, tracker: str, target_models: list[Path], out: Path, seed: int = 0,
                    progress: bool = True) -> Path:
     """Fine-tune ``tracker`` (or, with ``tracker_init="scratch"``, train a new one of its
-    configuration) against the mix of ``target_models`` (this round's and the earlier
-    rounds': a tracker that beats only the newest target would forget the older ones) and
-    the scripted targets."""
+    configuration) against the mix of ``target_models`` (the newest target and every one
+    before it: a tracker that beats only the newest would forget the older ones) and the
+    scripted targets."""
     base = train_config(tracker)
     mix = "mix:" + ",".join([*map(str, target_models), *cfg.scripted_mix])
     overrides = {**base.get("env_overrides", {}), "target_max_wheel_fraction": cfg.target_max_wheel_fraction}

@@ -97,7 +97,7 @@ def test_alternating_rounds_save_and_reload_both_sides(two_rounds, tiny_tracker)
         assert target["target_env"]["target_reward"]["lost_bonus"] == cfg.lost_bonus
         assert target["tracker"] == (str(tiny_tracker) if r == 1 else str(out / "round_1" / "tracker"))
         tracker = json.loads((out / f"round_{r}" / "tracker" / "config.json").read_text())["train"]
-        # the round's tracker plays this round's target and every earlier round's, then the scripted ones
+        # a tracker plays the newest target and every one before it, then the scripted ones
         rounds_targets = ",".join(str(out / f"round_{k}" / "target" / "model.zip") for k in range(1, r + 1))
         assert tracker["target"] == f"mix:{rounds_targets},{','.join(cfg.scripted_mix)}"
         assert tracker["init_from"].endswith("model.zip")
