@@ -68,7 +68,8 @@ RESERVED_SEED_RANGES = (
     SeedRange("training", 0, VALIDATION_SEED_START,
               "python -m train --seed (default 0) + the env copy's index at the first reset; experiments.seeds "
               "(seeds 0, 1, 2); experiments.adversary (seed + 1000 r for round r's target, + 1 for its tracker); "
-              "experiments.exploit (EXPLOIT_SEED 1000)"),
+              "experiments.exploit (EXPLOIT_SEED 1000); experiments.escape_search (20000 + the episode's index in the "
+              "search)"),
     SeedRange("validation", VALIDATION_SEED_START, EVAL_SEED_START,
               "eval.runner.VALIDATION_SEED_START: experiments.sweep's validation episodes, the visual baselines' "
               "image scale (500000-500014)"),

@@ -166,7 +166,8 @@ class EpisodeRunner:
         kwargs.update(env_overrides or {})
         if render_mode is not None:
             kwargs["render_mode"] = render_mode
-        self.env = make_tracker_parallel_env(setup, kwargs, frame_stack, target_policy=make_target(target))
+        self.target_policy = make_target(target)  # None: the setup's own (kept, so a search can retune it)
+        self.env = make_tracker_parallel_env(setup, kwargs, frame_stack, target_policy=self.target_policy)
         self.policy = make_tracker(tracker, self.env)
         self.max_cycles = self.env.unwrapped.config.max_cycles
 

@@ -78,7 +78,9 @@ def shipped(folder: Path) -> list[str]:
 def _resolve(spec: str, folder: Path) -> str:
     if Path(spec).exists() or os.sep in spec or ":" in spec:
         return spec
-    return str(folder / spec) if (folder / spec / "model.zip").is_file() else spec
+    named = folder / spec
+    # a learned policy (model.zip) or a parametrised one (config.json naming its policy)
+    return str(named) if (named / "model.zip").is_file() or (named / "config.json").is_file() else spec
 
 
 def resolve_tracker(spec: str) -> str:
