@@ -226,7 +226,10 @@ def _target_digest(level: Level) -> str | None:
     if level.target is None:
         return None
     folder = Path(level.target)
-    return _sha256(folder / TORCH_EXPORT_FILE if (folder / TORCH_EXPORT_FILE).is_file() else folder / "model.zip")
+    for name in (TORCH_EXPORT_FILE, "model.zip", "config.json"):  # config.json: a parametrised target's all
+        if (folder / name).is_file():
+            return _sha256(folder / name)
+    return None
 
 
 def run_benchmark(tracker: str, out: Path, episodes: int | None = None, quick: bool = False, processes: int = 1,

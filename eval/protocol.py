@@ -4,7 +4,8 @@ Protocol ``v1`` fixes
 
 * the levels: the paper's three setups (:data:`pz_activetrack.envs.setups.PAPER_SETUPS`), every
   test level of the ladder (:data:`pz_activetrack.envs.setups.LADDER`), and one column per
-  shipped learned target (each folder of the home's ``targets/`` that holds a model),
+  shipped learned target (each folder of the home's ``targets/`` that holds a model or a
+  parametrised policy),
   played in the setup its ``config.json`` names (``"setup"``, default ``setup1``);
 * the episodes: :data:`EPISODES` per level, each level on the same seeds, the setups'
   own episode length (1000 steps); ``--quick`` plays :data:`QUICK_EPISODES` and is marked
@@ -104,22 +105,24 @@ class Level:
 
 
 def learned_target_levels(folder: Path) -> list[Level]:
-    """One level per sub-folder of ``folder`` holding a model (``model.zip`` or a torch
-    export), in the setup its ``config.json`` names (``setup1`` without one)."""
+    """One level per sub-folder of ``folder`` holding a target (``model.zip``, a torch export,
+    or a ``config.json`` naming a parametrised ``"policy"``), in the test split of the setup
+    its ``config.json`` names (``setup1`` without one)."""
     if not folder.is_dir():
         return []
     levels = []
     for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
-        if not ((sub / "model.zip").is_file() or (sub / TORCH_EXPORT_FILE).is_file()):
-            continue
-        setup = "setup1"
         config = sub / "config.json"
+        data = {}
         if config.is_file():
             try:
                 data = json.loads(config.read_text())
             except (UnicodeDecodeError, json.JSONDecodeError) as exc:
                 raise ConfigError(f"{config} is not valid JSON ({exc}); restore the shipped target") from None
-            setup = data.get("setup", "setup1") if isinstance(data, dict) else setup
+        data = data if isinstance(data, dict) else {}
+        if not ((sub / "model.zip").is_file() or (sub / TORCH_EXPORT_FILE).is_file() or "policy" in data):
+            continue
+        setup = data.get("setup", "setup1")
         if setup not in SETUPS:
             raise ConfigError(f"{config}: the target's setup {setup!r} is not one of {sorted(SETUPS)}")
         levels.append(Level(sub.name, test_level(setup), str(sub)))

@@ -158,11 +158,13 @@ def _load_state(out: Path, command: EscapeSearchCommand, tracker: str) -> dict:
 def _write_target(out: Path, state: dict, command: EscapeSearchCommand) -> Path:
     folder = out / "target"
     config = {"policy": POLICY, "params": to_params(np.array(state["mean"])), "target_env": TARGET_ENV,
-              "trained_against": command.tracker, "training_setup": command.setup,
+              "trained_against": command.tracker, "setup": command.setup,
               "method": "cross-entropy method over ObstacleHugger's parameters (python -m experiments.escape_search)",
               "search": state["settings"], "generations": state["generation"], "env_steps": state["env_steps"],
               "curve": state["curve"]}
     write_json_atomic(folder / "config.json", config)
+    if (out / "search.csv").is_file():  # the target folder carries its own training record
+        write_text_atomic(folder / "search.csv", (out / "search.csv").read_text())
     return folder
 
 

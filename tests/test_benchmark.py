@@ -109,11 +109,15 @@ def test_protocol_levels_are_the_paper_setups_the_ladder_and_the_shipped_targets
     (tmp_path / "adversary" / "model.zip").parent.mkdir()
     (tmp_path / "adversary" / "model.zip").write_bytes(b"")
     (tmp_path / "adversary" / "config.json").write_text(json.dumps({"setup": "setup2"}))
+    (tmp_path / "hider").mkdir()  # a parametrised policy, trained on a level's training split
+    (tmp_path / "hider" / "config.json").write_text(json.dumps({"policy": "m:C", "setup": "crowd_train"}))
     (tmp_path / "notes").mkdir()  # no model: no level
+    (tmp_path / "notes" / "config.json").write_text(json.dumps({"setup": "setup2"}))
     levels = protocol_levels(tmp_path)
-    assert [v.name for v in levels] == [*PAPER_SETUPS, *LADDER, "adversary"]
-    assert (levels[-1].setup, levels[-1].target) == ("setup2", str(tmp_path / "adversary"))
-    assert [v.name for v in protocol_levels(ROOT / "targets")][-1] == "adversary_discrete_negative"
+    assert [v.name for v in levels] == [*PAPER_SETUPS, *LADDER, "adversary", "hider"]
+    assert (levels[-2].setup, levels[-2].target) == ("setup2", str(tmp_path / "adversary"))
+    assert (levels[-1].setup, levels[-1].target) == ("crowd_test", str(tmp_path / "hider"))
+    assert "adversary_discrete_negative" in [v.name for v in protocol_levels(ROOT / "targets")]
 
 
 @pytest.mark.fast
