@@ -12,6 +12,7 @@ tracker's episodes as a dataset (``record``: docs/datasets.md). Examples::
     python -m eval benchmark --tracker setup1_discrete_td --out results/benchmark/setup1_discrete_td
     python -m eval compare results/benchmark/setup1_discrete_td results/benchmark/privileged
     python -m eval record --tracker privileged --setup crowd_train --episodes 100 --format minari --out datasets
+    .venv-compat/lerobot/bin/python -m eval record --tracker privileged --setup crowd_train --format lerobot --out ds
 
 A bare tracker or target name (``setup1_discrete_td``) names a shipped one, found through
 :mod:`pz_activetrack.tools.home`. What can be checked (the output folder, every tracker and
@@ -43,6 +44,7 @@ from .matrix import build_matrix
 from .matrix import to_markdown as matrix_markdown
 from .plots import plot_errors, plot_trajectory
 from .record import DATASET_SEED_START, RecordSpec
+from .record_lerobot import record_lerobot
 from .record_minari import record_minari
 from .runner import BASELINES, EVAL_SEED_START, evaluate, learned_tracker_model, training_setup
 from .scorecard import compare, leaderboard, load_card
@@ -63,7 +65,8 @@ DESCRIPTION = ("Evaluate trackers with the paper's metrics: run (one tracker, on
 TableName = Literal[tuple(TABLES)]  # type: ignore[valid-type]
 TableRowName = Literal[(*REWARDS, *BASELINES)]  # type: ignore[valid-type]
 TeamSetupName = Literal[tuple(TEAMS)]  # type: ignore[valid-type]
-RECORDERS = {"minari": record_minari}  # dataset formats: the writer of each
+# dataset formats: the writer of each (lerobot: in its own venv, .venv-compat/lerobot; docs/datasets.md)
+RECORDERS = {"minari": record_minari, "lerobot": record_lerobot}
 RecordFormat = Literal[tuple(RECORDERS)]  # type: ignore[valid-type]
 
 
@@ -290,9 +293,10 @@ class Record(OutputOptions):
     tracker: str = field(kw_only=True)
     """a shipped tracker's NAME, a run folder, a model.zip, or a baseline: random, privileged, passive, csrt, kcf"""
     out: Path = field(kw_only=True)
-    """datasets root (minari: the folder MINARI_DATASETS_PATH names when loading); the dataset is a folder in it"""
+    """datasets root (minari: the folder MINARI_DATASETS_PATH names when loading); the dataset is a folder in it
+    (lerobot: LeRobotDataset's root)"""
     format: RecordFormat = "minari"
-    """dataset format"""
+    """dataset format (lerobot runs in its own venv: scripts/compat.sh lerobot, then .venv-compat/lerobot/bin/python)"""
     setup: SetupName | None = None
     """world and default target (None: the tracker's training setup); one tracker and one target, no team setup"""
     target: str | None = None
@@ -401,9 +405,9 @@ def _record(c: Record) -> int:
     if shared:
         info(f"note: seeds {spec.seeds.start}-{spec.seeds.stop - 1} are also {' and '.join(shared)} seeds")
     result = RECORDERS[c.format](spec, c.out, c.name, c.overwrite, progress=True)
+    load = result.get("load") or f"MINARI_DATASETS_PATH={c.out} and minari.load_dataset({result['dataset_id']!r})"
     info(f"written: {result['path']} ({result['episodes']} episodes, {result['steps']} steps, "
-         f"{result['size_bytes'] / 1e6:.1f} MB, {result['wall_s']} s); load it with "
-         f"MINARI_DATASETS_PATH={c.out} and minari.load_dataset({result['dataset_id']!r})")
+         f"{result['size_bytes'] / 1e6:.1f} MB, {result['wall_s']} s); load it with {load}")
     return 0
 
 

@@ -23,4 +23,5 @@ from .escape import ObstacleHugger
 from .obstacle_course import ObstacleCourse
 from .wheels import DEFAULT_SPEED_RANGE, ConstantWheels, SwitchingWheels
 
-__all__ = ["DEFAULT_SPEED_RANGE", "ConstantWheels", "ObstacleCourse", "ObstacleHugger", "Policy", "SwitchingWheels", "Wander"]
+__all__ = ["DEFAULT_SPEED_RANGE", "ConstantWheels", "ObstacleCourse", "ObstacleHugger", "Policy", "SwitchingWheels",
+           "Wander"]

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Compatibility check of pz-activetrack with one MARL library (or PettingZoo version), in its own venv.
+# Compatibility check of pz-activetrack with one MARL library (or PettingZoo version, or LeRobot's dataset
+# library), in its own venv.
 #
 #   scripts/compat.sh LIB [ARGS...]         LIB: rllib torchrl benchmarl agilerl tianshou
-#                                                pettingzoo-oldest pettingzoo-newest
+#                                                pettingzoo-oldest pettingzoo-newest lerobot
 #   scripts/compat.sh --reuse LIB [ARGS...]  keep .venv-compat/LIB if it was built from the same pins
 #                                            (only this package is reinstalled)
 #   scripts/compat.sh --lock LIB             resolve compat/LIB.in afresh and rewrite compat/LIB.txt
@@ -12,7 +13,9 @@
 # PettingZoo checks, which need no torch); then the
 # exact pins of compat/LIB.txt; then this checkout, non-editable, constrained by the same pins; then
 # the check: examples/<LIB example> --iterations 2 ARGS (rllib: also python -m train.rllib on a local
-# 2-runner Ray cluster), or the PettingZoo API tests (scripts/compat_api_check.py).
+# 2-runner Ray cluster), the PettingZoo API tests (scripts/compat_api_check.py), or (lerobot) the
+# LeRobot dataset tests (tests/test_record_lerobot.py).
+# COMPAT_VENVS=DIR: the venvs in DIR/LIB instead of .venv-compat/LIB (e.g. where .venv-compat cannot be written).
 # OMP_WAIT_POLICY=PASSIVE: torch's OpenMP threads otherwise spin between ops and starve the
 # simulator in the same process (docs/marl.md, "Pitfalls").
 set -euo pipefail
@@ -26,7 +29,7 @@ LIB=${1:?usage: scripts/compat.sh [--reuse|--lock] LIB [ARGS...]}
 shift
 IN=$ROOT/compat/$LIB.in PINS=$ROOT/compat/$LIB.txt
 [[ -f $IN ]] || { echo "no compat/$LIB.in; choose one of: $(cd "$ROOT/compat" && ls *.in | sed 's/\.in$//' | tr '\n' ' ')" >&2; exit 2; }
-V=$ROOT/.venv-compat/$LIB
+V=${COMPAT_VENVS:-$ROOT/.venv-compat}/$LIB
 PY=$V/bin/python
 PIP=("$PY" -m pip --disable-pip-version-check)
 TORCH=torch==2.13.0
@@ -60,6 +63,11 @@ else
   "${PIP[@]}" install -q -c "$PINS" "$ROOT"
   stamp > "$V/.pins"
 fi
+if [[ $LIB == lerobot ]]; then
+  # lerobot-dataset's opencv-python-headless installs the same cv2 folder as pz-activetrack's opencv-python:
+  # reinstalled last, the latter's cv2 (the version the project requires) is the one imported
+  "${PIP[@]}" install -q --no-deps --force-reinstall "$(grep -i '^opencv-python==' "$PINS")"
+fi
 "${PIP[@]}" check
 "$PY" - <<'EOF'
 import importlib.metadata as m
@@ -81,6 +89,7 @@ case $LIB in
   agilerl) "$PY" "$ROOT/examples/agilerl_ippo.py" --iterations 2 --out "$WORK/agilerl" "$@" ;;
   tianshou) "$PY" "$ROOT/examples/tianshou_ppo.py" --iterations 2 --out "$WORK/tianshou" "$@" ;;
   pettingzoo-*) "$PY" "$ROOT/scripts/compat_api_check.py" "$@" ;;
+  lerobot) "$PY" -m pytest -q -p no:cacheprovider "$ROOT/tests/test_record_lerobot.py" "$@" ;;
   *) echo "no check for $LIB" >&2; exit 2 ;;
 esac
 echo "compat $LIB: OK"

@@ -140,8 +140,8 @@ def _error_line(capsys) -> str:
 @pytest.mark.fast
 def test_an_unknown_format_is_a_one_line_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        main([*RECORD, "--format", "lerobot", "--out", str(tmp_path / "out")])
-    assert exc.value.code == 2 and "lerobot" in _error_line(capsys)
+        main([*RECORD, "--format", "parquet", "--out", str(tmp_path / "out")])
+    assert exc.value.code == 2 and "parquet" in _error_line(capsys)
     assert not (tmp_path / "out").exists()
 
 
