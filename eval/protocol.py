@@ -70,7 +70,7 @@ RESERVED_SEED_RANGES = (
               "python -m train --seed (default 0) + the env copy's index at the first reset; experiments.seeds "
               "(seeds 0, 1, 2); experiments.adversary (seed + 1000 r for round r's target, + 1 for its tracker); "
               "experiments.exploit (EXPLOIT_SEED 1000); experiments.escape_search (20000 + the episode's index in the "
-              "search)"),
+              "search); python -m train.imitation (IMITATION_SEED_START 300000 + the episode's index in the run)"),
     SeedRange("validation", VALIDATION_SEED_START, EVAL_SEED_START,
               "eval.runner.VALIDATION_SEED_START: experiments.sweep's validation episodes, the visual baselines' "
               "image scale (500000-500014)"),
