@@ -195,3 +195,14 @@ def test_a_missing_tracker_is_an_error_before_the_search_starts(tmp_path):
         escape_search.search(escape_search.EscapeSearchCommand(tracker=str(tmp_path / "none"), out=tmp_path / "o",
                                                                quiet=True), progress=False)
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.fast
+def test_the_shipped_crowd_adversary_is_a_tuned_hugger_within_the_rules():
+    spec = home.resolve_target("crowd_adversary")
+    config = json.loads((home.targets_dir() / "crowd_adversary" / "config.json").read_text())
+    policy = make_target(spec)
+    assert isinstance(policy, ObstacleHugger)
+    assert policy.params.__dict__ == pytest.approx(config["params"])
+    assert target_env_kwargs(spec) == TARGET_ENV  # the scripted targets' speed limit, the scan
+    assert config["setup"] == "crowd_train" and config["generations"] == len(config["curve"])
