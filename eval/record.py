@@ -26,7 +26,8 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,10 +38,10 @@ import numpy as np
 import pz_activetrack
 from pz_activetrack.config import EnvConfig
 from pz_activetrack.envs.setups import TEAMS, get_setup, make_tracker_parallel_env
-from pz_activetrack.exceptions import ConfigError, RunExistsError
+from pz_activetrack.exceptions import ActiveTrackError, ConfigError, OutputError, RunExistsError
 from pz_activetrack.policies.targets import make_target, target_env_kwargs, target_label
 from pz_activetrack.sim.scene import TRACKER
-from pz_activetrack.tools.cli import progress_bar
+from pz_activetrack.tools.cli import check_writable, progress_bar, removed_if_unused
 from pz_activetrack.tools.runs import git_commit
 
 from .protocol import DATASET_SEED_START, RESERVED_SEED_RANGES, SeedRange
@@ -342,3 +343,34 @@ def environment_variable(name: str, value: str) -> Iterator[None]:
 def folder_size(path: Path) -> int:
     """Bytes of the files under ``path``."""
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def record_staged(spec: RecordSpec, out: str | Path, name: str, overwrite: bool, fmt: str,
+                  require: Callable[[], None], write: Callable[[Recorder, Path], int]) -> dict:
+    """The part every format's writer shares: refuse an existing dataset ``out / name``
+    without ``overwrite``, check the format's library (``require``), play ``spec``'s
+    episodes through ``write(recorder, staging)`` (which writes the dataset under the
+    hidden staging folder and returns the steps written), move the result into place, and
+    report what was written. A failure (a full disk, a tracker that cannot act in the env)
+    leaves ``out`` as it was."""
+    out = check_writable(out)
+    final = out / name
+    if final.exists() and not overwrite:
+        raise RunExistsError(f"dataset {name} already exists in {out}; pass --overwrite to replace it or choose "
+                             "another --name")
+    require()
+    started = time.perf_counter()
+    recorder = Recorder(spec)
+    try:
+        with removed_if_unused(out), staged(out, name, overwrite) as tmp:
+            steps = write(recorder, tmp)
+    except OSError as exc:
+        if isinstance(exc, ActiveTrackError):
+            raise
+        raise OutputError(f"cannot write dataset {name} in {out} ({exc.strerror or exc}); nothing was written "
+                          "there (free some space or choose another --out)") from exc
+    finally:
+        recorder.close()
+    return {"format": fmt, "dataset_id": name, "root": str(out), "path": str(final), "episodes": spec.episodes,
+            "steps": steps, "size_bytes": folder_size(final), "wall_s": round(time.perf_counter() - started, 2),
+            "seed_start": spec.seed_start}

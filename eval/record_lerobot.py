@@ -30,18 +30,16 @@ import importlib.util
 import json
 import re
 import sys
-import time
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from pz_activetrack.exceptions import ActiveTrackError, ConfigError, OutputError, RunExistsError
+from pz_activetrack.exceptions import ConfigError
 from pz_activetrack.sim.scene import TRACKER
-from pz_activetrack.tools.cli import check_writable, removed_if_unused
 
-from .record import Episode, Recorder, RecordSpec, folder_size, staged
+from .record import Episode, Recorder, RecordSpec, record_staged
 
 DATASET_NAME = re.compile(r"[-\w]+")
 INSTALL_HINT = ("build its venv with scripts/compat.sh lerobot and run "
@@ -80,28 +78,9 @@ def record_lerobot(spec: RecordSpec, out: str | Path, name: str | None = None, o
     An existing dataset is replaced only with ``overwrite``; a failure (a full disk, a
     tracker that cannot act in the env) leaves ``out`` as it was."""
     name = dataset_name_of(name or spec.default_name())
-    out = check_writable(out)
-    final = out / name
-    if final.exists() and not overwrite:
-        raise RunExistsError(f"dataset {name} already exists in {out}; pass --overwrite to replace it or choose "
-                             "another --name")
-    _require_lerobot()
-    started = time.perf_counter()
-    recorder = Recorder(spec)
-    try:
-        with removed_if_unused(out), staged(out, name, overwrite) as tmp:
-            steps = _write(recorder, name, tmp / name, progress)
-    except OSError as exc:
-        if isinstance(exc, ActiveTrackError):
-            raise
-        raise OutputError(f"cannot write dataset {name} in {out} ({exc.strerror or exc}); nothing was written "
-                          "there (free some space or choose another --out)") from exc
-    finally:
-        recorder.close()
-    return {"format": "lerobot", "dataset_id": name, "root": str(out), "path": str(final),
-            "episodes": spec.episodes, "steps": steps, "size_bytes": folder_size(final),
-            "wall_s": round(time.perf_counter() - started, 2), "seed_start": spec.seed_start,
-            "load": f"LeRobotDataset({name!r}, root={str(final)!r}) (docs/datasets.md, 'LeRobot')"}
+    result = record_staged(spec, out, name, overwrite, "lerobot", _require_lerobot,
+                           lambda recorder, tmp: _write(recorder, name, tmp / name, progress))
+    return {**result, "load": f"LeRobotDataset({name!r}, root={result['path']!r}) (docs/datasets.md, 'LeRobot')"}
 
 
 def _require_lerobot() -> None:

@@ -20,15 +20,13 @@ own, and the dataset could no longer be moved into place as one folder.
 from __future__ import annotations
 
 import re
-import time
 import warnings
 from pathlib import Path
 
 import pz_activetrack
-from pz_activetrack.exceptions import ActiveTrackError, ConfigError, OutputError, RunExistsError
-from pz_activetrack.tools.cli import check_writable, removed_if_unused
+from pz_activetrack.exceptions import ConfigError
 
-from .record import Episode, Recorder, RecordSpec, environment_variable, folder_size, staged
+from .record import Episode, Recorder, RecordSpec, environment_variable, record_staged
 
 DATASETS_PATH_ENV = "MINARI_DATASETS_PATH"
 DATASET_ID = re.compile(r"[-\w]+-v\d+")
@@ -51,27 +49,8 @@ def record_minari(spec: RecordSpec, out: str | Path, name: str | None = None, ov
     An existing dataset is replaced only with ``overwrite``; a failure (a full disk, a
     tracker that cannot act in the env) leaves ``out`` as it was."""
     dataset_id = dataset_id_of(name or spec.default_name())
-    out = check_writable(out)
-    final = out / dataset_id
-    if final.exists() and not overwrite:
-        raise RunExistsError(f"dataset {dataset_id} already exists in {out}; pass --overwrite to replace it or "
-                             "choose another --name")
-    _require_minari()
-    started = time.perf_counter()
-    recorder = Recorder(spec)
-    try:
-        with removed_if_unused(out), staged(out, dataset_id, overwrite) as tmp:
-            steps = _write(recorder, dataset_id, tmp, progress)
-    except OSError as exc:
-        if isinstance(exc, ActiveTrackError):
-            raise
-        raise OutputError(f"cannot write dataset {dataset_id} in {out} ({exc.strerror or exc}); nothing was "
-                          "written there (free some space or choose another --out)") from exc
-    finally:
-        recorder.close()
-    return {"format": "minari", "dataset_id": dataset_id, "root": str(out), "path": str(final),
-            "episodes": spec.episodes, "steps": steps, "size_bytes": folder_size(final),
-            "wall_s": round(time.perf_counter() - started, 2), "seed_start": spec.seed_start}
+    return record_staged(spec, out, dataset_id, overwrite, "minari", _require_minari,
+                         lambda recorder, tmp: _write(recorder, dataset_id, tmp, progress))
 
 
 def _require_minari() -> None:
