@@ -23,7 +23,8 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
 * **supersuit-1 / supersuit-2**: the training pipeline's SB3 vector env (SuperSuit
   ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``) with 1 env in 1 process and
   2 envs in 2 processes, random actions, total env steps/s;
-* **arenas-N**: :class:`pz_activetrack.vector.arenas.VectorTrackingEnv`, N arenas in one process;
+* **arenas-N**: :class:`pz_activetrack.vector.arenas.ArenaBatch`, N arenas in one process (what
+  one vector-env worker steps);
   **arenas-ExW** / **lockstep-ExW**: E arenas in W pinned processes stepping on their own /
   in lock-step with no parent (:mod:`benchmarks.parallel`: what synchronous stepping costs);
 * **independent-N** (N = cores by default), **vector-ExW[-nopin][-nobatch]**, **vector-async-ExW**:
@@ -31,10 +32,10 @@ its workers before SAPIEN's renderer exists and peak memory is per part):
   :func:`pz_activetrack.make_vector_env` with E envs in W worker processes, each over
   the same ``--window`` (:mod:`benchmarks.parallel`); every row gets its ratio to the
   reference measured in the same round;
-* **train-1 / train-2 / train-arenas-N / train-workers-N**: PPO training throughput with
+* **train-1 / train-2 / train-workers-N**: PPO training throughput with
   the paper's settings (updates included) on 1 env in 1 process, 2 SuperSuit envs in 2
-  processes, N arenas in one process (``TrainConfig.vec_backend="arenas"``) and N envs
-  in worker processes (``"workers"``), with the time per 1000 env steps spent in
+  processes and N envs in worker processes (``TrainConfig.vec_backend="workers"``), with
+  the time per 1000 env steps spent in
   rollouts and in PPO updates (JSON); **train-bf16-...** the same with bfloat16 CNNs
   (``TrainConfig.cnn_precision="bfloat16"``);
 * suffixes run any part with one setting changed: ``-ompactive``: ``OMP_WAIT_POLICY=ACTIVE``
@@ -79,7 +80,7 @@ from pz_activetrack.rendering.renderer import RENDER_AFFINITY_ENV, device_name, 
 from pz_activetrack.sim.world import TrackingWorld
 from pz_activetrack.tools.atomic import write_json_atomic
 from pz_activetrack.tools.cli import OutputOptions, check_writable_file, info, parse, progress_bar, run_main
-from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.arenas import ArenaBatch
 from train.config import TrainConfig
 from train.envs import make_vec_env
 from train.run import build_model, seed_everything
@@ -94,12 +95,11 @@ def _cores() -> int:
 REFERENCE = f"independent-{_cores()}"
 PARTS = ("minimal", "default", "wrapper", "supersuit-1", "supersuit-2", "arenas-1", "arenas-2", "arenas-4", "arenas-8",
          REFERENCE, "vector-8x2", "vector-8x2-nopin", "vector-8x4", "vector-async-8x2",
-         "train-1", "train-2", "train-arenas-2", "train-arenas-4", "train-workers-4", "train-bf16-1",
-         "train-bf16-arenas-4", "train-bf16-workers-4")
+         "train-1", "train-2", "train-workers-4", "train-bf16-1", "train-bf16-workers-4")
 # Parts named by a pattern (any numbers): the fixed names above, or these.
 PART_PATTERNS = (r"(level|steered)-(" + "|".join(setups.SETUPS) + ")", r"supersuit-\d+", r"arenas-\d+",
                  r"independent-\d+", r"vector-(async-)?\d+x\d+(-nopin)?(-nobatch)?", r"(arenas|lockstep)-\d+x\d+",
-                 r"train(-bf16)?(-arenas|-workers)?-\d+")
+                 r"train(-bf16)?(-workers)?-\d+")
 # Suffixes that run any part with one environment variable changed (in its fresh process).
 SUFFIX_ENV = {
     "-ompactive": ("OMP_WAIT_POLICY", "ACTIVE"),  # torch's threads spin (train sets PASSIVE)
@@ -257,7 +257,7 @@ def measure_supersuit(n_envs: int, steps: int, warmup: int) -> dict:
 
 
 def measure_arenas(num_envs: int, steps: int, warmup: int) -> dict:
-    venv = VectorTrackingEnv("setup1", num_envs=num_envs, seed=0)
+    venv = ArenaBatch("setup1", num_envs=num_envs, seed=0)
     return _vector_rate(venv, venv.single_action_space, num_envs, steps, warmup)
 
 
@@ -329,9 +329,9 @@ def run_part(part: str, steps: int, warmup: int, rounds: int, train_steps: int, 
         result = measure_supersuit(int(part.split("-")[1]), steps, warmup)
     elif part.startswith("arenas-"):
         result = measure_arenas(int(part.split("-")[1]), steps, warmup)
-    elif part.startswith("train-"):  # train[-bf16][-arenas]-N
+    elif part.startswith("train-"):  # train[-bf16][-workers]-N
         words = part.split("-")
-        backend = "arenas" if "arenas" in words else "workers" if "workers" in words else "supersuit"
+        backend = "workers" if "workers" in words else "supersuit"
         result = measure_train(int(words[-1]), train_steps, backend=backend,
                                precision="bfloat16" if "bf16" in words else "float32")
     else:

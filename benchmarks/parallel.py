@@ -11,7 +11,7 @@ independent env processes, and the Gymnasium vector env of worker processes.
 * ``vector-async-ExW``: the same with ``batch_size`` = one worker's envs, stepped with
   ``send``/``recv`` (EnvPool style: each worker steps again as soon as it is done);
 * ``arenas-ExW`` / ``lockstep-ExW``: W processes, each pinned to a core with E/W arenas of
-  :class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (what a vector env's worker holds),
+  :class:`pz_activetrack.vector.arenas.ArenaBatch` (what a vector env's worker holds),
   stepping on their own, or in lock-step through a barrier after every step with no
   parent in the loop: the cost of synchronous stepping itself, below any vector env's.
 
@@ -29,7 +29,7 @@ import numpy as np
 from pz_activetrack.envs import setups
 from pz_activetrack.rendering.affinity import pin_process, usable_cores
 from pz_activetrack.rendering.renderer import RENDER_AFFINITY_ENV
-from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.arenas import ArenaBatch
 from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 
@@ -125,7 +125,7 @@ def _arena_process(rank: int, arenas: int, warmup: int, window_s: float, lockste
     when the window is over (so all processes stop after the same step)."""
     cores = usable_cores()
     pin_process(cores[rank % len(cores)])  # before the renderer exists, as a vector env's worker
-    venv = VectorTrackingEnv("setup1", num_envs=arenas, seed=rank * arenas)
+    venv = ArenaBatch("setup1", num_envs=arenas, seed=rank * arenas)
     pool = _action_pool(venv.single_action_space.n, seed=rank)
     venv.reset()
 

@@ -54,7 +54,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import supersuit as ss
 import torch as th
 import tyro
 from stable_baselines3 import PPO
@@ -71,7 +70,7 @@ from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse,
 from pz_activetrack.tools.runs import git_commit, model_path, package_versions, save_model_atomic, train_config
 from scripted_targets import DEFAULT_SPEED_RANGE
 from train.config import SetupName, TrainConfig
-from train.envs import SeededSB3VecEnv, without_render_mode_warning
+from train.envs import supersuit_vec_env
 from train.plots import plot_learning_curve
 from train.run import TrainingMonitor, resolve_device, seed_everything, train
 
@@ -187,10 +186,7 @@ def make_target_vec_env(cfg: AdversaryConfig, tracker: str, seed: int):
                        action_space=env.action_space(TRACKER))
     env = PolicyAgentWrapper(env, TRACKER, policy)
     assert env.possible_agents == [TARGET]
-    with without_render_mode_warning():  # SuperSuit's own SB3 wrapper (replaced below) asks for it
-        vec = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(env), 1, num_cpus=1,
-                                    base_class="stable_baselines3")
-    return SeededSB3VecEnv(vec.venv, seed=seed)
+    return supersuit_vec_env(env, 1, 1, seed)
 
 
 def train_target(cfg: AdversaryConfig, tracker: str, out: Path, init_from: Path | None = None,

@@ -15,7 +15,7 @@ from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
 from eval.runner import EpisodeRunner, tracker_env_kwargs
 from pz_activetrack.exceptions import ConfigError
-from train.config import TrainConfig
+from train.config import VEC_BACKENDS, TrainConfig
 from train.envs import make_vec_env
 from train.network import TanhGaussianDistribution, TrackerPolicy
 from train.ppo import Episode, EpisodeBuffer
@@ -132,14 +132,14 @@ def test_continuous_tracker_acts_through_tanh_in_training_and_evaluation():
 
 
 def test_every_backend_logs_the_same_episodes(tmp_path):
-    """The SuperSuit backend used to log the next episode's first errors into a finished
-    episode (its reset info overwrote the last step's); all backends now agree."""
+    """Every backend logs each finished episode with its own last errors (SuperSuit merges
+    the next episode's reset info over the last step's, which train.envs keeps aside)."""
     rows = {}
-    for backend in ("supersuit", "arenas", "workers"):
+    for backend in VEC_BACKENDS:
         cfg = TrainConfig(**TINY, vec_backend=backend, timesteps=300, gamma=0.5, env_overrides={"max_cycles": 40})
         train(cfg, tmp_path / backend, progress=False)
         rows[backend] = _rows(tmp_path / backend / "episodes.csv")
-    assert len(rows["supersuit"]) >= 5 and rows["supersuit"] == rows["arenas"] == rows["workers"]
+    assert len(rows["supersuit"]) >= 5 and rows["supersuit"] == rows["workers"]
 
 
 def test_evaluation_rebuilds_the_env_the_tracker_was_trained_in(tmp_path):

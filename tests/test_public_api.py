@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+from pathlib import Path
 
 import gymnasium
 import pettingzoo
@@ -110,3 +111,25 @@ def test_the_pettingzoo_id(kind):
 @pytest.mark.parametrize("name", OLD_MODULES)
 def test_internal_modules_have_no_old_names(name):
     assert importlib.util.find_spec(f"pz_activetrack.{name}") is None
+
+
+MAX_MODULE_LINES = 600  # a module a reader takes in at once
+MAX_SUBPACKAGE_MODULES = 12  # a subpackage with one job
+
+
+def test_the_library_is_small_modules_in_small_subpackages():
+    root = Path(pz_activetrack.__file__).parent
+    long = {str(path.relative_to(root)): n for path in root.rglob("*.py")
+            if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"
+    crowded = {str(folder.relative_to(root)): n for folder in root.iterdir() if (folder / "__init__.py").is_file()
+               if (n := len([p for p in folder.glob("*.py") if p.name != "__init__.py"])) > MAX_SUBPACKAGE_MODULES}
+    assert not crowded, f"subpackages over {MAX_SUBPACKAGE_MODULES} modules: {crowded}"
+
+
+def test_the_vector_env_is_the_one_in_the_public_api():
+    """One vector env: make_vector_env; the arenas a worker steps are its building block."""
+    from pz_activetrack.vector import arenas
+
+    assert pz_activetrack.make_vector_env is vector_env.make_vector_env
+    assert not hasattr(arenas, "VectorTrackingEnv") and hasattr(arenas, "ArenaBatch")

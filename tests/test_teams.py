@@ -17,7 +17,7 @@ from pettingzoo.utils import parallel_to_aec
 import pz_activetrack
 from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError
-from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.arenas import ArenaBatch
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rollout_digest import rollout_digest  # noqa: E402
@@ -129,4 +129,4 @@ def test_targets_nobody_follows_leave_with_the_last_tracker(closing):
 def test_vector_envs_refuse_teams():
     """Vector envs give one tracker's view per arena: a team config is refused with advice."""
     with pytest.raises(ConfigError, match="one tracker and one target per arena"):
-        VectorTrackingEnv("teams_2v2", 2)
+        ArenaBatch("teams_2v2", 2)

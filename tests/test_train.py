@@ -175,9 +175,10 @@ def test_seeding_gives_the_same_first_update(tmp_path, closing):
     np.testing.assert_allclose(first_update().numpy(), first_update().numpy(), rtol=0, atol=1e-6)
 
 
-def test_workers_backend_gives_the_arenas_backends_first_update(closing):
+def test_workers_backend_gives_the_supersuit_backends_first_update(closing):
     """The same seed gives the same episodes, so the same rollout and PPO update, whether
-    the arenas run in this process or in worker processes (2 envs, 2 workers)."""
+    SuperSuit steps the copies in this process or make_vector_env in worker processes
+    (2 envs, 2 workers)."""
     def first_update(backend):
         seed_everything(7)
         cfg = TrainConfig(**TINY, seed=7, n_envs=2, n_cpus=2 if backend == "workers" else 1, vec_backend=backend,
@@ -188,12 +189,12 @@ def test_workers_backend_gives_the_arenas_backends_first_update(closing):
         venv.close()
         return th.cat([p.detach().flatten() for p in model.policy.parameters()]), model.rollout_buffer
 
-    arenas, arena_buffer = first_update("arenas")
+    supersuit, supersuit_buffer = first_update("supersuit")
     workers, worker_buffer = first_update("workers")
-    np.testing.assert_array_equal(arena_buffer.observations, worker_buffer.observations)
-    np.testing.assert_array_equal(arena_buffer.rewards, worker_buffer.rewards)
-    assert arena_buffer.episode_starts.sum() >= 6  # episodes of 20 steps ended and restarted in both envs
-    np.testing.assert_allclose(arenas.numpy(), workers.numpy(), rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(supersuit_buffer.observations, worker_buffer.observations)
+    np.testing.assert_array_equal(supersuit_buffer.rewards, worker_buffer.rewards)
+    assert supersuit_buffer.episode_starts.sum() >= 6  # episodes of 20 steps ended and restarted in both envs
+    np.testing.assert_allclose(supersuit.numpy(), workers.numpy(), rtol=0, atol=1e-6)
 
 
 def test_smoke_train_save_reload_act_and_resume(tmp_path):
@@ -408,8 +409,8 @@ for pin in (True, False):
                         pin_workers=pin)
     venv.reset()
     venv.step(np.zeros(2, dtype=np.int64))
-    result[str(pin)] = [[sorted(os.sched_getaffinity(int(t))) for t in os.listdir(f"/proc/{p.pid}/task")]
-                        for p in venv.venv.procs]
+    result[str(pin)] = [[sorted(os.sched_getaffinity(int(t))) for t in os.listdir(f"/proc/{pid}/task")]
+                        for pid in venv.venv.worker_pids]
     venv.close()
 print(json.dumps(result))
 """

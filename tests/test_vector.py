@@ -17,7 +17,7 @@ from pz_activetrack.envs import setups
 from pz_activetrack.envs.gym_tracker import TrackerEnv
 from pz_activetrack.exceptions import ConfigError, EpisodeStateError, InvalidActionError
 from pz_activetrack.rendering import awake
-from pz_activetrack.vector.arenas import VectorTrackingEnv
+from pz_activetrack.vector.arenas import ArenaBatch
 from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 
@@ -27,13 +27,13 @@ def test_arenas_play_the_episodes_of_separate_envs(setup, closing):
     kwargs = {"action_type": "continuous", "max_cycles": 6}
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (steps, n, 2)).astype(np.float32)
-    venv = closing(VectorTrackingEnv(setup, num_envs=n, seed=seed, **kwargs))
+    venv = closing(ArenaBatch(setup, num_envs=n, seed=seed, **kwargs))
     images, _ = venv.reset()
     batched = [(images.copy(), None, None, None)]
     for t in range(steps):
         images, rewards, terminated, truncated, infos = venv.step(actions[t])
         batched.append((images.copy(), rewards.copy(), terminated | truncated,
-                        [info.get("final_observation") for info in infos]))
+                        [info.get("final_obs") for info in infos]))
     venv.close()
     for i in range(n):
         env = closing(setups.make_env(setup, **kwargs))
@@ -52,8 +52,8 @@ def test_arenas_play_the_episodes_of_separate_envs(setup, closing):
 
 def test_vector_env_errors(closing):
     with pytest.raises(ValueError, match="num_envs"):
-        VectorTrackingEnv(num_envs=0)
-    venv = closing(VectorTrackingEnv(num_envs=2, max_cycles=5))
+        ArenaBatch(num_envs=0)
+    venv = closing(ArenaBatch(num_envs=2, max_cycles=5))
     with pytest.raises(RuntimeError, match="reset"):
         venv.step([0, 0])
     venv.reset()
@@ -61,41 +61,42 @@ def test_vector_env_errors(closing):
         venv.step([0])
 
 
-def test_arena_and_worker_vec_envs_match_the_supersuit_vec_env(closing):
-    from train.envs import make_vec_env
+def test_both_backends_give_sb3_the_same_steps_through_one_adapter(closing):
+    """SuperSuit's vector env (in Gymnasium's same-step convention) and make_vector_env's
+    workers, each through SB3VecEnv: the same frames, rewards, dones and infos, the
+    finished episode's own last info with its last frame."""
+    from train.envs import SB3VecEnv, SuperSuitVectorEnv, make_vec_env
 
     kwargs = {"action_type": "discrete", "max_cycles": 5}
     supersuit = closing(make_vec_env("setup1", kwargs, n_envs=2, n_cpus=1, seed=3))
-    others = {"arenas": closing(make_vec_env("setup1", kwargs, n_envs=2, seed=3, backend="arenas")),
-              "workers": closing(make_vec_env("setup1", kwargs, n_envs=2, n_cpus=2, seed=3, backend="workers"))}
-    assert others["workers"].venv.num_workers == 2
-    first = supersuit.reset()
-    for other in others.values():
-        assert supersuit.observation_space == other.observation_space
-        assert np.array_equal(first, other.reset())
+    workers = closing(make_vec_env("setup1", kwargs, n_envs=2, n_cpus=2, seed=3, backend="workers"))
+    assert isinstance(supersuit, SB3VecEnv) and isinstance(workers, SB3VecEnv)
+    assert isinstance(supersuit.venv, SuperSuitVectorEnv) and workers.venv.num_workers == 2
+    for venv in (supersuit, workers):
+        assert venv.venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert supersuit.observation_space == workers.observation_space
+    assert np.array_equal(supersuit.reset(), workers.reset())
+    assert supersuit.reset_infos == workers.reset_infos and "step" in supersuit.reset_infos[0]
     rng = np.random.default_rng(1)
     ends = 0
     for _ in range(12):
         actions = rng.integers(25, size=2)
-        a = supersuit.step(actions)
-        steps = {name: other.step(actions) for name, other in others.items()}
-        for b in steps.values():
-            assert np.array_equal(a[0], b[0]) and np.allclose(a[1], b[1]) and np.array_equal(a[2], b[2])
-            assert b[1].dtype == np.float32 and b[2].dtype == bool
-            for info_a, info_b in zip(a[3], b[3], strict=True):
-                assert info_a.get("TimeLimit.truncated") == info_b.get("TimeLimit.truncated")
-                assert info_a["distance_error"] == info_b["distance_error"]  # the finished episode's own
-                if "terminal_observation" in info_a:
-                    assert np.array_equal(info_a["terminal_observation"], info_b["terminal_observation"])
-                    ends += 1
-        # the workers backend returns exactly the arenas backend's infos
-        for info_b, info_c in zip(steps["arenas"][3], steps["workers"][3], strict=True):
-            frame_b, frame_c = info_b.pop("terminal_observation", None), info_c.pop("terminal_observation", None)
-            assert info_b == info_c and (frame_b is None) == (frame_c is None)
-    assert ends >= 8  # both copies reached max_cycles twice, in both backends
-    supersuit.close()
-    with pytest.raises(ValueError, match="backend"):
-        make_vec_env("setup1", kwargs, backend="threads")
+        a, b = supersuit.step(actions), workers.step(actions)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and np.array_equal(a[2], b[2])
+        for out in (a, b):
+            assert out[1].dtype == np.float32 and out[2].dtype == bool
+        for done, info_a, info_b in zip(a[2], a[3], b[3], strict=True):
+            frame_a, frame_b = info_a.pop("terminal_observation", None), info_b.pop("terminal_observation", None)
+            assert info_a == info_b and (frame_a is None) == (frame_b is None) == (not done)
+            if done:
+                assert np.array_equal(frame_a, frame_b) and info_a["TimeLimit.truncated"]
+                assert info_a["step"] == 5 and info_a["reset_info"]["step"] == 0  # the finished episode's own
+                ends += 1
+    assert ends >= 4  # both copies reached max_cycles twice
+    with pytest.raises(ConfigError, match="backend"):
+        make_vec_env("setup1", kwargs, backend="arenas")
+    with pytest.raises(ConfigError, match="same-step"):
+        SB3VecEnv(gymnasium.vector.SyncVectorEnv([lambda: TrackerEnv("setup1")]))
 
 
 # ---------------------------------------------------------------- the Gymnasium vector env (worker processes)

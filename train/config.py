@@ -25,7 +25,7 @@ from pz_activetrack.exceptions import ConfigError
 DEFAULTS_FILE = Path(__file__).with_name("defaults.json")
 NORMALIZATIONS = ("auto", "minmax", "vecnormalize", "none")
 CNN_PRECISIONS = ("float32", "bfloat16", "auto")
-VEC_BACKENDS = ("supersuit", "arenas", "workers")
+VEC_BACKENDS = ("supersuit", "workers")
 PROTOCOLS = ("paper", "rollout")  # train.ppo: update after every episode, or after n_steps per env
 PAPER_GAMMA_GRID = (0.01, 0.25, 0.5, 0.75, 0.99)  # [paper] validated per reward
 
@@ -78,9 +78,8 @@ class TrainConfig:
     n_cpus: int = 1
     """processes for those copies (0 or 1: all in this process)"""
     vec_backend: VecBackendName = "supersuit"
-    """supersuit: copies through SuperSuit's vector env; arenas: arenas of one VectorTrackingEnv in this
-    process, renders overlapped; workers: pz_activetrack.make_vector_env, arenas in --n-cpus worker processes
-    (<= 1: one per core) with shared-memory observations (same episodes in all three)"""
+    """supersuit: copies through SuperSuit's vector env; workers: pz_activetrack.make_vector_env, arenas in
+    --n-cpus worker processes (<= 1: one per core) with shared-memory observations (the same episodes)"""
     n_steps: int = 1000
     """rollout protocol: samples per env (of whole episodes) before an update"""
     batch_size: int = 64

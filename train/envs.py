@@ -1,53 +1,52 @@
-"""The training pipeline's environment: setup env -> SuperSuit -> SB3 vector env.
+"""The training pipeline's environment: setup env -> vector env -> SB3 vector env.
 
     tracker-only ParallelEnv (pz_activetrack.envs.setups.make_env: the setup's target policy
     swapped in by PolicyAgentWrapper)
       -> [supersuit.frame_stack_v1, if frame_stack > 1]
-      -> supersuit.pettingzoo_env_to_vec_env_v1
-      -> supersuit.concat_vec_envs_v1(..., base_class="stable_baselines3")
-      -> SeededSB3VecEnv (the fixes below)          -> [VecNormalize, if chosen]
+      -> supersuit.pettingzoo_env_to_vec_env_v1 -> supersuit.concat_vec_envs_v1(..., base_class="gymnasium")
+      -> SuperSuitVectorEnv (Gymnasium's same-step infos)
+      -> SB3VecEnv (the fixes below)                -> [VecNormalize, if chosen]
+
+``backend="workers"`` replaces the SuperSuit steps by :func:`pz_activetrack.make_vector_env`
+(arenas in worker processes, same-step autoreset); :class:`SB3VecEnv` is the one adapter
+of both. Both play the same episodes and log the same ones (tested).
 
 Fixes for known traps of SuperSuit 3.11 + SB3 2.9, each tested in ``tests/test_train.py``:
 
 * ``PPO(seed=...)``, ``model.set_random_seed`` and ``venv.seed`` crash on SuperSuit vector
-  envs (no ``seed`` attribute). :class:`SeededSB3VecEnv` takes the seed itself and uses
-  it at the first reset; torch/NumPy are seeded by :func:`train.run.seed_everything`.
+  envs (no ``seed`` attribute). :class:`SB3VecEnv` takes the seed itself and uses it at
+  the first reset; torch/NumPy are seeded by :func:`train.run.seed_everything`.
 * Copies made by ``concat_vec_envs_v1`` are clones with the same RNG state, so unseeded
   they play identical episodes. The first reset passes ``seed`` down, and SuperSuit
   resets copy ``i`` with ``seed + i``: every copy plays its own episodes.
-* SuperSuit's wrapper builds ``dones`` as uint8 when ``num_cpus <= 1``, which
-  ``VecNormalize`` then uses as integer indices (``returns[dones] = 0`` resets entries 0
-  and 1). Here ``dones`` is always boolean.
-* SuperSuit folds truncation into ``dones`` without telling SB3, so the time limit is
+* SuperSuit's ``dones`` are uint8 when ``num_cpus <= 1``, which ``VecNormalize`` would use
+  as integer indices (``returns[dones] = 0`` resets entries 0 and 1). Here ``dones`` is
+  always boolean.
+* SuperSuit folds truncation into ``dones`` without telling SB3, so the time limit would be
   learnt as a real end of the task (PettingZoo issue 1126). Here a truncated, not
-  terminated step gets ``info["TimeLimit.truncated"] = True`` (and SuperSuit's
+  terminated step gets ``info["TimeLimit.truncated"] = True`` (and the
   ``terminal_observation``), which :class:`train.ppo.TrackerPPO` bootstraps from.
 * At an episode's last step SuperSuit resets the env and merges the new episode's reset
   info *over* the last step's info, so the finished episode's last distance and angle
   errors would be the next episode's first. :class:`ResetInfoAside` keeps reset infos
-  under ``info["reset_info"]``: the last step's info stays the finished episode's own,
-  as with the ``arenas`` backend (tested: both log the same episodes).
+  aside: the last step's info stays the finished episode's own.
 """
 
 from __future__ import annotations
 
-import contextlib
-import warnings
-from collections.abc import Iterator
-
 import numpy as np
 import supersuit as ss
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
 from pettingzoo.utils import BaseParallelWrapper
 from stable_baselines3.common.vec_env import VecEnv
-from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+from supersuit.vector.multiproc_vec import ProcConcatVec, decompress_info
 
-from pz_activetrack.envs import setups
 from pz_activetrack.envs.setups import make_tracker_parallel_env
 from pz_activetrack.exceptions import ConfigError
 from pz_activetrack.policies.targets import make_target, target_env_kwargs
 from pz_activetrack.rendering import renderer
 from pz_activetrack.rendering.affinity import pin_process, usable_cores
-from pz_activetrack.vector.arenas import VectorTrackingEnv
 from pz_activetrack.vector.vector_env import VectorEnvOptions, make_vector_env
 
 from .config import VEC_BACKENDS
@@ -92,51 +91,76 @@ class TeamSlots(BaseParallelWrapper):
         return observations, rewards, terminations, truncations, infos
 
 
-class SeededSB3VecEnv(SB3VecEnvWrapper):
-    """SuperSuit's SB3 adapter with seeding, boolean dones and truncation infos."""
+class SuperSuitVectorEnv(VectorEnv):
+    """SuperSuit's vector env of a PettingZoo env in Gymnasium's same-step convention.
 
-    def __init__(self, venv, seed: int | None = None, pin_pids: list[int] | None = None) -> None:
-        super().__init__(venv)
-        self._pending_seed = seed
-        self._pin_pids = pin_pids or []  # worker processes to pin to cores after each reset
+    SuperSuit already resets an env on the step its episode ends; it returns a list of
+    info dicts with the last observation as ``info["terminal_observation"]``. Here the
+    infos are Gymnasium's dict of arrays, with ``final_obs`` and ``final_info`` for the
+    envs that ended (the last step's info; the new episode's reset info, kept aside by
+    :class:`ResetInfoAside`, is the live one), as :func:`pz_activetrack.make_vector_env`
+    returns them. A team slot whose tracker left (:class:`TeamSlots`) reports its end
+    without a reset, so its info stays the live one."""
 
-    def seed(self, seed: int | None = None):
-        """Store the seed for the next reset (SB3's VecEnv convention)."""
-        self._pending_seed = seed
-        return [None if seed is None else seed + i for i in range(self.num_envs)]
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def get_attr(self, attr_name: str, indices=None) -> list:
-        if attr_name == "render_mode":  # SB3 (and each of its wrappers) asks, and warns when it is missing:
-            return [None] * self.num_envs  # training renders nothing but the tracker's camera
-        return super().get_attr(attr_name, indices)
+    def __init__(self, venv) -> None:
+        self.venv = venv
+        self.num_envs = venv.num_envs
+        self.single_observation_space = venv.observation_space  # SuperSuit's spaces are one env's
+        self.single_action_space = venv.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.worker_pids = [proc.pid for proc in getattr(venv, "procs", [])]
 
-    def reset(self, seed: int | None = None, options=None):
-        seed = self._pending_seed if seed is None else seed
-        self._pending_seed = None
-        observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
-        if self._pin_pids:  # after the workers' first reset their renderer threads exist
-            pin_to_cores(self._pin_pids)
-        return observations
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        observations, infos = self.venv.reset(seed=seed, options=options)
+        if isinstance(self.venv, ProcConcatVec):  # its reset returns each process's (index, info) pairs
+            infos = decompress_info(self.num_envs, self.venv.idx_starts, infos)
+        vector: dict = {}
+        for i, info in enumerate(infos):
+            vector = self._add_info(vector, info.get("reset_info", info), i)
+        return observations, vector
 
-    def step_wait(self):
-        observations, rewards, terminations, truncations, infos = self.venv.step_wait()
-        terminations = np.asarray(terminations, dtype=bool)
-        truncations = np.asarray(truncations, dtype=bool)
-        dones = terminations | truncations
-        for i in range(len(dones)):
-            if truncations[i] and not terminations[i]:
-                infos[i]["TimeLimit.truncated"] = True
-        return observations, np.asarray(rewards, np.float32), dones, infos
+    def step(self, actions):
+        observations, rewards, terminations, truncations, infos = self.venv.step(actions)
+        vector: dict = {}
+        for i, info in enumerate(infos):
+            if "terminal_observation" in info:  # the episode ended and SuperSuit reset the env
+                info = dict(info)
+                final_obs, reset_info = info.pop("terminal_observation"), info.pop("reset_info", {})
+                info = {**reset_info, "final_obs": final_obs, "final_info": info}
+            vector = self._add_info(vector, info, i)
+        return (observations, np.asarray(rewards), np.asarray(terminations, bool), np.asarray(truncations, bool),
+                vector)
+
+    def close_extras(self, **kwargs) -> None:
+        self.venv.close()
 
 
-class _SeededVecEnv(VecEnv):
-    """What the SB3 adapters of this module's vector envs share: seed at the first reset
-    (env ``i`` gets ``seed + i``, as SuperSuit's copy ``i``), the reset infos kept for SB3,
-    close, and SB3's ``indices`` convention. Subclasses convert the step results."""
+class SB3VecEnv(VecEnv):
+    """The SB3 ``VecEnv`` of a same-step Gymnasium vector env: the one adapter of every
+    training backend (:class:`SuperSuitVectorEnv`, :func:`pz_activetrack.make_vector_env`).
 
-    def __init__(self, venv, seed: int | None = 0) -> None:
+    * It seeds at the first reset (env ``i`` gets ``seed + i``): ``PPO(seed=...)``,
+      ``model.set_random_seed`` and ``venv.seed`` only store the seed for that reset.
+    * ``dones`` are boolean (SuperSuit's uint8 ``dones`` would be integer indices in
+      ``VecNormalize``: ``returns[dones] = 0`` would reset entries 0 and 1).
+    * For an env that ended, its info is the last step's with ``terminal_observation``
+      and the next episode's reset info under ``reset_info``; truncated and not
+      terminated, ``TimeLimit.truncated = True``, which :class:`train.ppo.TrackerPPO`
+      bootstraps from (a time limit is not a real end of the task).
+    * ``pin_pids``: worker processes to pin to cores after each reset (:func:`pin_to_cores`),
+      since their renderer threads exist only after the first reset."""
+
+    def __init__(self, venv: VectorEnv, seed: int | None = 0, pin_pids: list[int] | None = None) -> None:
+        if venv.metadata.get("autoreset_mode") != AutoresetMode.SAME_STEP:
+            raise ConfigError(f"SB3VecEnv needs a same-step vector env, got autoreset mode "
+                              f"{venv.metadata.get('autoreset_mode')!r}")
         self.venv = venv
         self._pending_seed = seed
+        self._pin_pids = list(pin_pids or [])
+        self._actions = None
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     def seed(self, seed: int | None = None):
@@ -146,87 +170,34 @@ class _SeededVecEnv(VecEnv):
     def reset(self):
         observations, infos = self.venv.reset(seed=self._pending_seed)
         self._pending_seed = None
-        self.reset_infos = self._reset_infos(infos)
+        self.reset_infos = info_dicts(infos, self.num_envs)
+        if self._pin_pids:
+            pin_to_cores(self._pin_pids)
         return observations
-
-    def _reset_infos(self, infos):
-        return infos
-
-    def close(self) -> None:
-        self.venv.close()
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [False for _ in self._indices(indices)]
-
-    def _indices(self, indices):
-        if indices is None:
-            return range(self.num_envs)
-        return [indices] if isinstance(indices, int) else indices
-
-
-class ArenaSB3VecEnv(_SeededVecEnv):
-    """:class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (N arenas in this process) as an
-    SB3 ``VecEnv``, with the same conventions as :class:`SeededSB3VecEnv`: seed at the
-    first reset (arena ``i`` gets ``seed + i``, as SuperSuit's copy ``i``), boolean
-    dones, ``terminal_observation`` and ``TimeLimit.truncated`` in the infos."""
-
-    def __init__(self, venv, seed: int | None = 0) -> None:
-        super().__init__(venv, seed)
-        self._actions = None
 
     def step_async(self, actions) -> None:
         self._actions = actions
 
     def step_wait(self):
         observations, rewards, terminated, truncated, infos = self.venv.step(self._actions)
-        for i, info in enumerate(infos):
-            if "final_observation" in info:
-                info["terminal_observation"] = info.pop("final_observation")
-                info.pop("final_info", None)
-                if truncated[i] and not terminated[i]:
-                    info["TimeLimit.truncated"] = True
-        return observations, rewards.astype(np.float32), terminated | truncated, infos
-
-    def get_attr(self, attr_name, indices=None):
-        return [getattr(self.venv.envs[i], attr_name) for i in self._indices(indices)]
-
-    def set_attr(self, attr_name, value, indices=None) -> None:
-        for i in self._indices(indices):
-            setattr(self.venv.envs[i], attr_name, value)
-
-    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        return [getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
-                for i in self._indices(indices)]
-
-
-class WorkerSB3VecEnv(_SeededVecEnv):
-    """:class:`pz_activetrack.vector.vector_env.TrackingVectorEnv` (arenas in worker processes,
-    results in shared memory) as an SB3 ``VecEnv``, with the conventions of
-    :class:`ArenaSB3VecEnv`: seed at the first reset (env ``i`` gets ``seed + i``),
-    boolean dones, and for an env that ended its last step's info with
-    ``terminal_observation``, ``TimeLimit.truncated`` (truncated, not terminated) and the
-    next episode's reset info under ``reset_info``."""
-
-    def _reset_infos(self, infos):
-        return _info_dicts(infos, self.num_envs)
-
-    def step_async(self, actions) -> None:
-        self.venv.step_async(actions)
-
-    def step_wait(self):
-        observations, rewards, terminated, truncated, infos = self.venv.step_wait()
         dones = terminated | truncated
-        dicts = _info_dicts(infos, self.num_envs)
-        if dones.any():
-            finals = _info_dicts(infos["final_info"], self.num_envs)
-            for i in np.flatnonzero(dones):
+        dicts = info_dicts(infos, self.num_envs)
+        if "final_info" in infos:
+            finals, ended = info_dicts(infos["final_info"], self.num_envs), infos["_final_info"]
+            for i in np.flatnonzero(ended):
                 dicts[i] = {**finals[i], "terminal_observation": infos["final_obs"][i], "reset_info": dicts[i]}
-                if truncated[i] and not terminated[i]:
-                    dicts[i]["TimeLimit.truncated"] = True
-        return observations, rewards.astype(np.float32), dones, dicts
+        for i in np.flatnonzero(truncated & ~terminated):
+            dicts[i]["TimeLimit.truncated"] = True
+        return observations, np.asarray(rewards, np.float32), dones, dicts
+
+    def close(self) -> None:
+        self.venv.close()
 
     def get_attr(self, attr_name, indices=None):
-        return list(self.venv.call_envs(self._indices(indices), attr_name))
+        if attr_name == "render_mode":  # SB3 (and each of its wrappers) asks, and warns when it is missing:
+            return [None] * len(self._indices(indices))  # training renders nothing but the tracker's camera
+        values = self.venv.get_attr(attr_name)
+        return [values[i] for i in self._indices(indices)]
 
     def set_attr(self, attr_name, value, indices=None) -> None:
         values = list(self.venv.get_attr(attr_name))
@@ -235,11 +206,21 @@ class WorkerSB3VecEnv(_SeededVecEnv):
         self.venv.set_attr(attr_name, values)
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
-        return list(self.venv.call_envs(self._indices(indices), method_name, *method_args, **method_kwargs))
+        results = self.venv.call(method_name, *method_args, **method_kwargs)
+        return [results[i] for i in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        return [indices] if isinstance(indices, int) else list(indices)
 
 
-def _info_dicts(infos: dict, count: int) -> list[dict]:
-    """Gymnasium's vector infos (arrays with ``_key`` masks) as one dict per env, Python scalars."""
+def info_dicts(infos: dict, count: int) -> list[dict]:
+    """Gymnasium's vector infos (arrays with ``_key`` masks) as one dict per env, Python
+    scalars; nested dicts (``final_info``) and object arrays (``final_obs``) are left out."""
     columns = {key: value.tolist() for key, value in infos.items()
                if not key.startswith("_") and isinstance(value, np.ndarray) and value.dtype != object}
     masks = {key: infos.get(f"_{key}") for key in columns}
@@ -247,34 +228,30 @@ def _info_dicts(infos: dict, count: int) -> list[dict]:
             for i in range(count)]
 
 
+def supersuit_vec_env(env, n_envs: int, n_cpus: int, seed: int | None, pin_workers: bool = True) -> SB3VecEnv:
+    """``n_envs`` copies of the PettingZoo ``env`` (every agent a slot) through SuperSuit
+    in ``n_cpus`` processes, as an SB3 ``VecEnv``."""
+    vec = ss.pettingzoo_env_to_vec_env_v1(ResetInfoAside(env))
+    venv = SuperSuitVectorEnv(ss.concat_vec_envs_v1(vec, n_envs, num_cpus=n_cpus, base_class="gymnasium"))
+    return SB3VecEnv(venv, seed=seed, pin_pids=venv.worker_pids if pin_workers else [])
+
+
 def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1, seed: int | None = 0,
                  frame_stack: int = 1, target: str | None = None, backend: str = "supersuit",
-                 pin_workers: bool = True):
+                 pin_workers: bool = True) -> SB3VecEnv:
     """The SB3 vector env of ``n_envs`` copies in ``n_cpus`` processes (see module docstring);
-    ``backend="arenas"``: the copies as arenas of one :class:`VectorTrackingEnv` in this
-    process (same episodes as SuperSuit's copies, renders overlapped; no frame stacking);
     ``backend="workers"``: :func:`pz_activetrack.make_vector_env`, the copies as arenas of
-    worker processes (``n_cpus`` of them, or one per core for ``n_cpus`` <= 1; same
-    episodes; no frame stacking). ``pin_workers``: with several processes, pin each to its
-    own core (:func:`pin_to_cores`)."""
+    worker processes (``n_cpus`` of them, or one per core for ``n_cpus`` <= 1; the same
+    episodes; no frame stacking, no teams). ``pin_workers``: with several processes, pin
+    each to its own core (:func:`pin_to_cores`)."""
+    if backend not in VEC_BACKENDS:
+        raise ConfigError(f"backend must be one of {VEC_BACKENDS}, got {backend!r}")
     if backend == "workers":
         if frame_stack > 1:
             raise ConfigError("backend='workers' runs the arenas without frame stacking")
         options = VectorEnvOptions(pin_workers=pin_workers, target=target)
         venv = make_vector_env(setup, n_envs, n_cpus if n_cpus > 1 else None, options=options, **env_kwargs)
-        return WorkerSB3VecEnv(venv, seed=seed)
-    if backend == "arenas":
-        if setups.env_kwargs(setup, **env_kwargs).get("n_trackers", 1) > 1:
-            raise ConfigError("backend='arenas' runs one tracker per arena; train teams with backend='supersuit'")
-        if frame_stack > 1 or n_cpus > 1:
-            raise ValueError("backend='arenas' runs all arenas in this process, without frame stacking")
-        env_kwargs = {**env_kwargs, **target_env_kwargs(target)}
-        policies = None if target is None else [make_target(target) for _ in range(n_envs)]
-        return ArenaSB3VecEnv(VectorTrackingEnv(setup, n_envs, seed, target_policies=policies, **env_kwargs),
-                              seed=seed)
-    if backend not in VEC_BACKENDS:
-        raise ValueError(f"backend must be one of {VEC_BACKENDS}, got {backend!r}")
-
+        return SB3VecEnv(venv, seed=seed)
     if n_cpus > 1 and renderer.renderer_exists():
         raise RuntimeError(
             "SuperSuit starts its worker processes by fork, and this process already created SAPIEN's "
@@ -285,21 +262,7 @@ def make_vec_env(setup: str, env_kwargs: dict, n_envs: int = 1, n_cpus: int = 1,
     env = make_tracker_parallel_env(setup, env_kwargs, frame_stack, target_policy=make_target(target))
     if len(env.possible_agents) > 1:  # a team of trackers sharing one policy
         env = TeamSlots(env)
-    vec = ss.pettingzoo_env_to_vec_env_v1(ResetInfoAside(env))
-    with without_render_mode_warning():  # SuperSuit's own SB3 wrapper (replaced below) asks for it
-        sb3 = ss.concat_vec_envs_v1(vec, n_envs, num_cpus=n_cpus, base_class="stable_baselines3")
-    pids = [proc.pid for proc in getattr(sb3.venv, "procs", [])] if pin_workers else []
-    return SeededSB3VecEnv(sb3.venv, seed=seed, pin_pids=pids)
-
-
-@contextlib.contextmanager
-def without_render_mode_warning() -> Iterator[None]:
-    """For SuperSuit's SB3 wrapper: SB3's ``VecEnv`` asks its env for ``render_mode``, which
-    SuperSuit's vector env of a PettingZoo env does not forward, and warns that it takes
-    None, which is right (see :meth:`SeededSB3VecEnv.get_attr`)."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="The `render_mode` attribute is not defined", category=UserWarning)
-        yield
+    return supersuit_vec_env(env, n_envs, n_cpus, seed, pin_workers)
 
 
 def pin_to_cores(pids: list[int]) -> None:

@@ -1,9 +1,13 @@
-"""Many tracker-only arenas in one process, stepped as one batch.
+"""The arenas of one vector-env worker, stepped as one batch: :class:`ArenaBatch`.
 
->>> from pz_activetrack.vector.arenas import VectorTrackingEnv
->>> venv = VectorTrackingEnv("setup1", num_envs=8, seed=0)
->>> images, infos = venv.reset()                 # (8, 64, 64, 3) uint8
->>> images, rewards, terminated, truncated, infos = venv.step(actions)   # actions: (8,) or (8, 2)
+This is the building block of :func:`pz_activetrack.vector.vector_env.make_vector_env`
+(each worker process holds one), not a vector env of its own: use ``make_vector_env``,
+the library's one vector env, to step many envs.
+
+>>> from pz_activetrack.vector.arenas import ArenaBatch
+>>> batch = ArenaBatch("setup1", num_envs=8, seed=0)
+>>> images, infos = batch.reset()                 # (8, 64, 64, 3) uint8
+>>> images, rewards, terminated, truncated, infos = batch.step(actions)   # actions: (8,) or (8, 2)
 
 Each arena is its own SAPIEN scene (an :class:`ActiveTrackingEnv`) with its own target
 policy; all scenes share the process's one renderer (:mod:`pz_activetrack.rendering.renderer`). A batch step
@@ -11,21 +15,16 @@ runs in two passes: first every arena advances its physics and asks for its came
 frame (:meth:`ActiveTrackingEnv.begin_step`), then every arena computes rewards and
 sensing and reads its frame (:meth:`ActiveTrackingEnv.finish_step`), so that the
 renderer draws the frames of later arenas while Python finishes the earlier ones.
-Finished arenas reset themselves (Gymnasium's "next-step" autoreset is *not* used: the
-observation returned for a finished arena is the first of its next episode, and
-``infos[i]["final_observation"]`` holds the last one, as in SB3's ``VecEnv``;
-``infos[i]`` stays the last step's info, with the new episode's reset info under
-``infos[i]["reset_info"]``).
+
+Finished arenas reset themselves within the step, as Gymnasium's same-step autoreset
+does (``AutoresetMode.SAME_STEP``), with one info dict per arena: for an arena that
+ended, the image returned is the first of its next episode, ``infos[i]`` is that
+episode's reset info plus ``"final_obs"`` (the last image) and ``"final_info"`` (the last
+step's info), the per-env form of ``SyncVectorEnv``'s same-step infos.
 
 Arena ``i`` is seeded with ``seed + i`` at the first reset and its target policy as
 :class:`pz_activetrack.envs.wrappers.PolicyAgentWrapper` seeds it, so arena ``i`` plays
-exactly the episodes of ``setups.make_env(setup).reset(seed=seed + i)`` (tested): the
-same results as the SuperSuit pipeline's copy ``i``.
-
-On a machine with an NVIDIA GPU, SAPIEN's renderer picks the NVIDIA Vulkan device by
-itself (or the one named by ``PZ_ACTIVETRACK_RENDER_DEVICE``, see :mod:`pz_activetrack.rendering.renderer`);
-this class needs no change. See docs/performance.md for what is measured
-and what remains for batched GPU rendering.
+exactly the episodes of ``setups.make_env(setup).reset(seed=seed + i)`` (tested).
 """
 
 from __future__ import annotations
@@ -41,7 +40,7 @@ from ..exceptions import ConfigError
 from ..sim.scene import TARGET, TRACKER
 
 
-class VectorTrackingEnv:
+class ArenaBatch:
     """``num_envs`` tracker-only arenas of one setup (see module docstring)."""
 
     def __init__(self, setup: str = "setup1", num_envs: int = 8, seed: int | None = 0, target_policies=None,
@@ -103,8 +102,9 @@ class VectorTrackingEnv:
             image, info = obs[TRACKER], dict(info[TRACKER])
             rewards[i], terminated[i], truncated[i] = rew[TRACKER], term[TRACKER], trunc[TRACKER]
             if terminated[i] or truncated[i]:
-                info["final_observation"], info["final_info"] = image, dict(info)
-                image, info["reset_info"] = self._reset_one(i, None)
+                final_obs, final_info = image, info
+                image, info = self._reset_one(i, None)
+                info = {**info, "final_obs": final_obs, "final_info": final_info}
             images.append(image)
             infos.append(info)
         return _stacked(images, out), rewards, terminated, truncated, infos

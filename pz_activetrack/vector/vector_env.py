@@ -33,7 +33,7 @@ each key ``k`` with its mask ``_k``; the keys are the tracker's info
 (:data:`pz_activetrack.envs.observations.INFO_FIELDS`), floats as float64, integers as int64.
 
 **Throughput.** Worker ``w`` holds a contiguous block of sub-envs as arenas of one
-:class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (their renders overlap its Python
+:class:`pz_activetrack.vector.arenas.ArenaBatch` (their renders overlap its Python
 work) and writes frames, rewards, end flags and infos straight into one block of shared
 memory (:mod:`pz_activetrack.vector.shared_batch`); only the actions and a short reply cross
 its pipe. Workers are pinned one to a core by default and run under ``SCHED_BATCH``, so

@@ -1,7 +1,7 @@
 """A worker process of :class:`pz_activetrack.vector.vector_env.TrackingVectorEnv`.
 
 Each worker holds the arenas ``[start, stop)`` of the vector as one
-:class:`pz_activetrack.vector.arenas.VectorTrackingEnv` (their renders overlap), writes every
+:class:`pz_activetrack.vector.arenas.ArenaBatch` (their renders overlap), writes every
 result into the shared block (:mod:`pz_activetrack.vector.shared_batch`) and answers on its
 pipe with a short reply. Messages, parent -> worker:
 
@@ -36,7 +36,7 @@ from ..policies.targets import make_target
 from ..rendering.affinity import batch_scheduling, pin_process
 from ..rendering.awake import KEEP_AWAKE_ENV
 from ..rendering.renderer import get_renderer
-from .arenas import VectorTrackingEnv
+from .arenas import ArenaBatch
 from .shared_batch import BatchLayout, BatchViews
 
 # torch's OpenMP threads spin while waiting and starve the render thread on small
@@ -76,7 +76,7 @@ def run_worker(spec: WorkerSpec, block, conn) -> None:
         views = spec.layout.views(block).rows(spec.start, spec.stop)
         count = spec.stop - spec.start
         policies = [make_target(spec.target) for _ in range(count)]  # None each: the setup's own target
-        venv = VectorTrackingEnv(spec.setup, count, seed=None, target_policies=None if None in policies else policies,
+        venv = ArenaBatch(spec.setup, count, seed=None, target_policies=None if None in policies else policies,
                                  **spec.env_kwargs)
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
         _send_error(conn, exc)
@@ -99,7 +99,7 @@ def _warm_up() -> None:
         pass
 
 
-def _serve(venv: VectorTrackingEnv, views: BatchViews, conn) -> None:
+def _serve(venv: ArenaBatch, views: BatchViews, conn) -> None:
     while True:
         try:
             raw = conn.recv_bytes()
@@ -126,21 +126,19 @@ def _serve(venv: VectorTrackingEnv, views: BatchViews, conn) -> None:
             conn.send(("ok", payload))
 
 
-def _step(venv: VectorTrackingEnv, views: BatchViews, actions) -> None:
+def _step(venv: ArenaBatch, views: BatchViews, actions) -> None:
     _, rewards, terminated, truncated, infos = venv.step(actions, out=views.obs)
     views.rewards[:] = rewards
     views.terminated[:] = terminated
     views.truncated[:] = truncated
     for j, info in enumerate(infos):
-        if "final_observation" in info:  # ended this step; obs[j] already starts the next episode
-            views.final_obs[j] = info["final_observation"]
-            _write_info(views.final_info, j, info["final_info"])
-            _write_info(views.info, j, info["reset_info"])
-        else:
-            _write_info(views.info, j, info)
+        if "final_obs" in info:  # ended this step; obs[j] already starts the next episode
+            views.final_obs[j] = info.pop("final_obs")
+            _write_info(views.final_info, j, info.pop("final_info"))
+        _write_info(views.info, j, info)
 
 
-def _reset(venv: VectorTrackingEnv, views: BatchViews, seeds: list, options: dict | None) -> None:
+def _reset(venv: ArenaBatch, views: BatchViews, seeds: list, options: dict | None) -> None:
     _, infos = venv.reset(seeds, options, out=views.obs)
     views.rewards[:] = 0.0
     views.terminated[:] = False
@@ -149,7 +147,7 @@ def _reset(venv: VectorTrackingEnv, views: BatchViews, seeds: list, options: dic
         _write_info(views.info, j, info)
 
 
-def _call(venv: VectorTrackingEnv, views: BatchViews, name: str, args: tuple, kwargs: dict,
+def _call(venv: ArenaBatch, views: BatchViews, name: str, args: tuple, kwargs: dict,
           arenas: list[int]) -> list:
     results = []
     for j in arenas:
@@ -158,7 +156,7 @@ def _call(venv: VectorTrackingEnv, views: BatchViews, name: str, args: tuple, kw
     return results
 
 
-def _set_attr(venv: VectorTrackingEnv, views: BatchViews, name: str, values: list) -> None:
+def _set_attr(venv: ArenaBatch, views: BatchViews, name: str, values: list) -> None:
     for env, value in zip(venv.envs, values, strict=True):
         setattr(env, name, value)
 
