@@ -68,6 +68,7 @@ TRACKER_INFO = {
     "distractor_pixels": "pixels of distractor e-pucks", "reward_distance": "the reward's distance term",
     "reward_angle": "the reward's angle term", "lost_steps": "consecutive steps with the target lost",
     "step": "control steps since the reset",
+    "success": "True at the step an episode reaches max_cycles with the target kept",
 }
 _NAME = re.compile(r"[^\w]+")
 

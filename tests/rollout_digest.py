@@ -15,6 +15,15 @@ import numpy as np
 import pz_activetrack
 from pz_activetrack.envs import setups
 
+# ``success`` is left out of the hashed infos: it is a function of the hashed truncation and
+# termination flags, and leaving it out keeps digests recorded before the key existed comparable.
+DERIVED_INFO_KEYS = ("success",)
+
+
+def _infos_json(infos: dict) -> bytes:
+    kept = {agent: {k: v for k, v in info.items() if k not in DERIVED_INFO_KEYS} for agent, info in infos.items()}
+    return json.dumps(kept, sort_keys=True).encode()
+
 
 def rollout_digest(action_type: str, seed: int, steps: int, env=None, setup: str | None = None) -> str:
     own = env is None
@@ -23,7 +32,7 @@ def rollout_digest(action_type: str, seed: int, steps: int, env=None, setup: str
                else pz_activetrack.parallel_env(action_type=action_type))
     digest = hashlib.sha256()
     obs, infos = env.reset(seed=seed)
-    digest.update(json.dumps(infos, sort_keys=True).encode())
+    digest.update(_infos_json(infos))
     rng = np.random.default_rng(seed + 1)
     for _ in range(steps):
         for agent in sorted(obs):
@@ -40,7 +49,7 @@ def rollout_digest(action_type: str, seed: int, steps: int, env=None, setup: str
         obs, rewards, terms, truncs, infos = env.step(actions)
         for agent in sorted(rewards):
             digest.update(np.array([rewards[agent], terms[agent], truncs[agent]], np.float64).tobytes())
-        digest.update(json.dumps(infos, sort_keys=True).encode())
+        digest.update(_infos_json(infos))
         digest.update(env.state().tobytes())
     if own:
         env.close()

@@ -92,14 +92,27 @@ def test_lost_patience_delays_termination(closing):
 def test_truncation_at_max_cycles(max_cycles, closing):
     env = closing(pz_activetrack.parallel_env(max_cycles=max_cycles))
     obs, infos = env.reset(seed=2)
-    steps = 0
+    assert infos["tracker_0"]["success"] is False
+    steps, successes = 0, []
     while env.agents:
         obs, rewards, terms, truncs, infos = env.step({"tracker_0": TRACKER_STOP, "target_0": STOP})
         steps += 1
+        successes.append(infos["tracker_0"]["success"])
     assert steps == max_cycles
     assert truncs == {"tracker_0": True, "target_0": True}
     assert terms == {"tracker_0": False, "target_0": False}
     assert obs["target_0"][6] == pytest.approx(1.0)  # step / max_cycles
+    # ManiSkill's success: the target kept to the last step, reported at that step only
+    assert successes == [False] * (max_cycles - 1) + [True] and infos["target_0"]["success"] is True
+
+
+def test_a_lost_target_is_no_success(closing):
+    env = closing(pz_activetrack.parallel_env(max_cycles=1000))
+    env.reset(seed=0)
+    env._world.robots["tracker_0"].place(0.0, 0.0, 0.0)
+    env._world.robots["target_0"].place(0.25, 0.0, np.pi / 2)  # about to drive off sideways
+    _, (terms, _, infos) = run_until_end(env, np.ones(2, np.float32))
+    assert terms["tracker_0"] and infos["tracker_0"]["success"] is False
 
 
 def test_start_state_has_target_in_view_at_safe_distance(closing):

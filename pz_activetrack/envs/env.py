@@ -98,8 +98,9 @@ tracker's ``r_d``, ``r_a``, which sum to its reward),
 (m), ``angle_error`` (rad), ``target_pixels`` (visible target pixels in the tracker's
 camera), ``target_visible_fraction`` (the share of sight lines from the camera to the
 target's visible width that are in view and unobstructed, :mod:`pz_activetrack.sim.visibility`),
-``distractor_pixels`` (pixels of distractor e-pucks in the camera), ``lost_steps`` and
-``step``. The paper's per-episode min-max normalisation of
+``distractor_pixels`` (pixels of distractor e-pucks in the camera), ``lost_steps``,
+``step`` and ``success`` (ManiSkill's convention: True at the step an episode reaches
+``max_cycles`` with the target kept, else False). The paper's per-episode min-max normalisation of
 the negative and TD rewards belongs to the learner, not to the environment.
 
 ## Starting state
@@ -186,7 +187,7 @@ tracker's view inset; ``"human"`` opens SAPIEN's viewer (needs a display).
   ``randomization`` and ``merge_obstacle_visuals`` (the ladder's levels; off by
   default), ``image_dtype`` / ``image_layout``, ``state()``, teams (``n_trackers``, ``n_targets``,
   ``assignment``), and the infos
-  ``target_visible_fraction`` and ``distractor_pixels``.
+  ``target_visible_fraction``, ``distractor_pixels`` and ``success``.
 """
 
 from __future__ import annotations
@@ -232,10 +233,8 @@ class ActiveTrackingEnv(ParallelEnv):
         self.config = EnvConfig.from_kwargs(config, **kwargs)
         self.render_mode = self.config.render_mode
         if self.render_mode == "human" and not display_available():
-            raise RuntimeError(
-                "render_mode='human' needs a display (DISPLAY or WAYLAND_DISPLAY is not "
-                "set); use render_mode='rgb_array' and write the frames to a video instead"
-            )
+            raise RuntimeError("render_mode='human' needs a display (DISPLAY or WAYLAND_DISPLAY is not set); "
+                               "use render_mode='rgb_array' and write the frames to a video instead")
         self.trackers, self.targets = list(self.config.tracker_names), list(self.config.target_names)
         self.possible_agents = [*self.trackers, *self.targets]
         self.agents: list[str] = []
@@ -249,8 +248,7 @@ class ActiveTrackingEnv(ParallelEnv):
         self._target_start_xy: dict[str, tuple[float, float]] = {}
         self._world = TrackingWorld(self.config)
         self._state_space = state_space(self.config)
-        policy = self.config.world.distractor_policy
-        if policy not in SCRIPTED_TARGETS:
+        if (policy := self.config.world.distractor_policy) not in SCRIPTED_TARGETS:
             raise ConfigError(f"WorldConfig.distractor_policy must be one of {sorted(SCRIPTED_TARGETS)}, "
                               f"got {policy!r}")
         # the distractors' scripted policies and their last observations (not agents)
@@ -370,8 +368,9 @@ class ActiveTrackingEnv(ParallelEnv):
         out_of_time = self._step >= self.config.max_cycles
         rewards = {tracker: float(terms[tracker].total) for tracker in trackers}
         observations = {tracker: self._image(views[tracker].image) for tracker in trackers}
-        infos = {tracker: self._info(tracker, pairs[tracker], views[tracker], visible[tracker],
-                                     terms[tracker].distance, terms[tracker].angle) for tracker in trackers}
+        infos = {tracker: self._info(tracker, pairs[tracker], views[tracker], visible[tracker], terms[tracker].distance,
+                                     terms[tracker].angle, success=out_of_time and not lost[tracker])
+                 for tracker in trackers}
         terminations = {tracker: lost[tracker] for tracker in trackers}
         no_tracker_left = all(lost.values())
         for target in targets:
@@ -507,7 +506,7 @@ class ActiveTrackingEnv(ParallelEnv):
                 for tracker in trackers}
 
     def _info(self, tracker: str, geometry, view, visible_fraction: float, reward_distance: float,
-              reward_angle: float) -> dict:
+              reward_angle: float, success: bool = False) -> dict:
         """The info dict of ``tracker``: the keys and types of
         :data:`pz_activetrack.envs.observations.INFO_FIELDS`."""
         target = self._assignment.target_of[tracker]
@@ -526,6 +525,7 @@ class ActiveTrackingEnv(ParallelEnv):
             "distractor_pixels": view.distractor_pixels,
             "lost_steps": lost_steps,
             "step": self._step,
+            "success": bool(success),
         }
 
     def _target_observation(self, target: str, geometry) -> np.ndarray:

@@ -32,7 +32,7 @@ def image_space(config: EnvConfig) -> spaces.Box:
 INFO_FIELDS: dict[str, type] = {
     "reward_distance": float, "reward_angle": float, "distance_m": float, "bearing_rad": float,
     "distance_error": float, "angle_error": float, "target_pixels": int, "target_visible_fraction": float,
-    "distractor_pixels": int, "lost_steps": int, "step": int,
+    "distractor_pixels": int, "lost_steps": int, "step": int, "success": bool,
 }
 
 
