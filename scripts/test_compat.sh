@@ -5,7 +5,7 @@
 #   COMPAT_LIBS="torchrl tianshou" bash scripts/test_compat.sh      # a subset
 set -uo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-LIBS=${COMPAT_LIBS:-"rllib torchrl benchmarl agilerl tianshou pettingzoo-oldest pettingzoo-newest"}
+LIBS=${COMPAT_LIBS:-"rllib torchrl benchmarl agilerl tianshou lerobot pettingzoo-oldest pettingzoo-newest"}
 REUSE=(); [[ ${COMPAT_REUSE:-0} == 1 ]] && REUSE=(--reuse)
 LOGS=$ROOT/.venv-compat/logs
 mkdir -p "$LOGS"

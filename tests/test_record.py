@@ -9,6 +9,7 @@ from __future__ import annotations
 import errno
 import os
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,10 +17,13 @@ import pytest
 from gymnasium import spaces
 
 from eval.__main__ import main
-from eval.record import DATASET_SEED_START, NO_BOX, RecordSpec, fits
+from eval.record import DATASET_SEED_START, RecordSpec, fits
 from eval.record_minari import dataset_id_of, record_minari
-from eval.runner import EVAL_SEED_START, EpisodeRunner
+from eval.runner import EVAL_SEED_START
 from pz_activetrack.exceptions import ConfigError
+
+sys.path.insert(0, str(Path(__file__).parent))
+from played_episode import played_episode  # noqa: E402
 
 minari = pytest.importorskip("minari", reason="the datasets extra: pip install -e '.[datasets]'")
 pytest.importorskip("h5py")
@@ -55,26 +59,6 @@ def dataset(recorded, monkeypatch):
     return minari.load_dataset(result["dataset_id"])
 
 
-def _played(seed: int) -> dict:
-    """The episode of ``seed`` as EpisodeRunner plays it: frames, actions, boxes and infos."""
-    runner = EpisodeRunner("privileged", SETUP, env_overrides={"max_cycles": STEPS})
-    try:
-        frames, boxes, infos, actions = [], [], [], []
-        act = runner.policy.act
-        runner.policy.act = lambda *args: actions.append(act(*args)) or actions[-1]
-
-        def on_step(env, observation, info):
-            frames.append(np.array(observation))
-            box = env.unwrapped.target_bbox_px()
-            boxes.append(NO_BOX if box is None else box)
-            infos.append(info)
-
-        runner.run(seed, on_step=on_step)
-    finally:
-        runner.close()
-    return {"frames": np.stack(frames), "boxes": np.array(boxes), "infos": infos, "actions": np.array(actions)}
-
-
 def test_the_dataset_holds_what_the_env_produced(recorded, dataset):
     _, result = recorded
     assert (result["dataset_id"], result["episodes"], dataset.total_episodes) == (DATASET, EPISODES, EPISODES)
@@ -86,7 +70,7 @@ def test_the_dataset_holds_what_the_env_produced(recorded, dataset):
     seeds = [m["seed"] for m in dataset.storage.get_episode_metadata(range(EPISODES))]
     assert seeds == made["seeds"]
     for episode, seed in zip(dataset.iterate_episodes(), seeds, strict=True):
-        direct = _played(seed)
+        direct = played_episode(SETUP, STEPS, seed)
         assert episode.observations.dtype == np.uint8 and episode.observations.shape[1:] == (64, 64, 3)
         np.testing.assert_array_equal(episode.observations, direct["frames"])  # lossless
         np.testing.assert_array_equal(episode.actions, direct["actions"])

@@ -11,16 +11,19 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from eval.__main__ import main
-from eval.record import DATASET_SEED_START, NO_BOX, RecordSpec
+from eval.record import DATASET_SEED_START, RecordSpec
 from eval.record_lerobot import ACTION_KEY, IMAGE_KEY, METADATA_FILE, lerobot_dataset_class, record_lerobot
-from eval.runner import EpisodeRunner
 from pz_activetrack.exceptions import RunExistsError
+
+sys.path.insert(0, str(Path(__file__).parent))
+from played_episode import played_episode  # noqa: E402
 
 pytest.importorskip("ledataset", reason="LeRobot's dataset library, in its own venv: scripts/compat.sh lerobot")
 datasets = pytest.importorskip("datasets")
@@ -50,26 +53,6 @@ def dataset(recorded):
     return lerobot_dataset_class()(result["dataset_id"], root=result["path"], video_backend="pyav")
 
 
-def _played(seed: int) -> dict:
-    """The episode of ``seed`` as EpisodeRunner plays it: frames, actions, boxes and infos."""
-    runner = EpisodeRunner("privileged", SETUP, env_overrides={"max_cycles": STEPS})
-    try:
-        frames, boxes, infos, actions = [], [], [], []
-        act = runner.policy.act
-        runner.policy.act = lambda *args: actions.append(act(*args)) or actions[-1]
-
-        def on_step(env, observation, info):
-            frames.append(np.array(observation))
-            box = env.unwrapped.target_bbox_px()
-            boxes.append(NO_BOX if box is None else box)
-            infos.append(info)
-
-        runner.run(seed, on_step=on_step)
-    finally:
-        runner.close()
-    return {"frames": np.stack(frames), "boxes": np.array(boxes), "infos": infos, "actions": np.array(actions)}
-
-
 def _image(tensor) -> np.ndarray:
     """LeRobot's image tensor (channels first, float in [0, 1]) as the env's (64, 64, 3) uint8."""
     return (tensor * 255).round().to(torch.uint8).permute(1, 2, 0).numpy()
@@ -85,7 +68,7 @@ def test_the_dataset_holds_what_the_env_produced(recorded, dataset):
     assert dataset.features[IMAGE_KEY]["dtype"] == "image"  # PNG, lossless
     columns = dataset.hf_dataset.with_format(None)[:]  # the stored values as Python values: float64 stays exact
     for index, seed in enumerate(made["seeds"]):
-        direct, episode = _played(seed), dataset.meta.episodes[index]
+        direct, episode = played_episode(SETUP, STEPS, seed), dataset.meta.episodes[index]
         start, stop = episode["dataset_from_index"], episode["dataset_to_index"]
         steps = len(direct["actions"])  # one frame per step: the observation acted on, not the last one
         assert stop - start == steps == episode["length"]
