@@ -22,8 +22,23 @@ def cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def idle_share(seconds: float = 0.5) -> float:
+    """The share of all cores' time that was idle over ``seconds`` (/proc/stat)."""
+    def totals() -> tuple[int, int]:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]]
+        return fields[3] + fields[4], sum(fields)  # idle + iowait, all
+    idle0, all0 = totals()
+    time.sleep(seconds)
+    idle1, all1 = totals()
+    return (idle1 - idle0) / max(all1 - all0, 1)
+
+
 @linux_only
 def test_helpers_spin_on_their_core_at_idle_priority_only_while_touched():
+    # SCHED_IDLE helpers run only on cores nothing else wants: on a machine whose cores are
+    # busy (other jobs, a parallel test run) they cannot spin, and the measurement says nothing
+    if (share := idle_share()) < 0.5:
+        pytest.skip(f"the cores are {1 - share:.0%} busy: SCHED_IDLE helpers only run on idle cores")
     cores = sorted(os.sched_getaffinity(0))
     waker = awake.CoreWaker(cores)
     try:
