@@ -108,18 +108,18 @@ EVAL_BATCH = 256  # samples per forward pass when the loss is measured without g
 TRACKER = "tracker_0"
 ROUND_COLUMNS = (
     "round",  # 0, 1, ...
-    "beta",  # probability that the expert's action was executed at a step of this round
-    "env_steps",  # env steps collected by the run so far (this round included)
-    "episodes",  # episodes of this round (whole episodes)
-    "samples",  # size of the aggregate dataset after this round
-    "learner_share",  # fraction of this round's steps that executed the learner's action
-    "lost_rate",  # fraction of this round's episodes that ended with the target lost
-    "mean_distance_error_m",  # mean |d - safe distance| over this round's steps
-    "agreement",  # fraction of this round's states where the learner (before this round's training) chose the
-                  # expert's discrete action (empty for continuous actions)
-    "loss_new",  # the imitation loss of the learner before this round's training on this round's samples
-    "train_loss",  # mean imitation loss over the last epoch of this round's training
-    "wall_s",  # seconds this round took (collection and training)
+    "beta",  # probability that the expert's action was executed at a step of the DAgger round
+    "env_steps",  # env steps collected by the run so far (the DAgger round included)
+    "episodes",  # episodes of the DAgger round (whole episodes)
+    "samples",  # size of the aggregate dataset after the DAgger round
+    "learner_share",  # fraction of the DAgger round's steps that executed the learner's action
+    "lost_rate",  # fraction of the DAgger round's episodes that ended with the target lost
+    "mean_distance_error_m",  # mean |d - safe distance| over the DAgger round's steps
+    "agreement",  # fraction of the DAgger round's states where the learner, before that round's training, chose
+                  # the expert's discrete action (empty for continuous actions)
+    "loss_new",  # the imitation loss of the learner before the DAgger round's training, on that round's samples
+    "train_loss",  # mean imitation loss over the last epoch of the DAgger round's training
+    "wall_s",  # seconds the DAgger round took (collection and training)
 )
 EPISODE_COLUMNS = ("episode", "timesteps", "length", "return", "mean_distance_error_m", "mean_angle_error_rad",
                    "lost")  # as train.run.TrainingMonitor writes them

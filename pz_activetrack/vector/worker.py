@@ -77,7 +77,7 @@ def run_worker(spec: WorkerSpec, block, conn) -> None:
         count = spec.stop - spec.start
         policies = [make_target(spec.target) for _ in range(count)]  # None each: the setup's own target
         venv = ArenaBatch(spec.setup, count, seed=None, target_policies=None if None in policies else policies,
-                                 **spec.env_kwargs)
+                          **spec.env_kwargs)
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
         _send_error(conn, exc)
         return
