@@ -27,9 +27,11 @@ nav:
   - Training: training.md
   - Evaluation: evaluation.md
   - Benchmark: benchmark.md
-  - Datasets and imitation: datasets.md
+  - Datasets: datasets.md
+  - Imitation: imitation.md
   - Results: results.md
   - Learned and adversarial targets: adversarial.md
+  - Hardening and the arms race: hardening.md
   - MARL libraries: marl.md
   - Performance: performance.md
   - API reference: api.md
