@@ -4,9 +4,9 @@ Protocol ``v1`` fixes
 
 * the levels: the paper's three setups (:data:`pz_activetrack.envs.setups.PAPER_SETUPS`), every
   test level of the ladder (:data:`pz_activetrack.envs.setups.LADDER`), and one column per
-  shipped learned target (each folder of the home's ``targets/`` that holds a model or a
-  parametrised policy),
-  played in the setup its ``config.json`` names (``"setup"``, default ``setup1``);
+  learned target of :data:`LEARNED_TARGETS` (folders of the home's ``targets/`` holding a model
+  or a parametrised policy), played in the test split of the setup its ``config.json`` names
+  (``"setup"``, default ``setup1``);
 * the episodes: :data:`EPISODES` per level, each level on the same seeds, the setups'
   own episode length (1000 steps); ``--quick`` plays :data:`QUICK_EPISODES` and is marked
   as such, so a development run never passes for a measurement;
@@ -58,6 +58,12 @@ class SeedRange:
         return self.start < other.stop and other.start < self.stop
 
 
+# The learned targets that are levels of v1, by folder name in the home's targets/: the adversaries
+# shipped for evaluation (docs/adversarial.md), one per world they were trained in. The list is
+# fixed, so that a score card's levels do not depend on what else targets/ holds (the arms race's
+# round targets, a researcher's own): a target joins the protocol with a new version.
+LEARNED_TARGETS = ("adversary_discrete_negative", "crowd_adversary", "obstacles_adversary")
+
 # Recorded datasets' episodes (python -m eval record) start here: above the evaluation seeds,
 # so that no dataset episode is one a tracker trained on it is later scored on.
 DATASET_SEED_START = 2_000_000
@@ -104,14 +110,14 @@ class Level:
         return asdict(self)
 
 
-def learned_target_levels(folder: Path) -> list[Level]:
-    """One level per sub-folder of ``folder`` holding a target (``model.zip``, a torch export,
-    or a ``config.json`` naming a parametrised ``"policy"``), in the test split of the setup
-    its ``config.json`` names (``setup1`` without one)."""
-    if not folder.is_dir():
-        return []
+def learned_target_levels(folder: Path, names: tuple[str, ...] = LEARNED_TARGETS) -> list[Level]:
+    """One level per target of ``names``, each a sub-folder of ``folder`` holding a target
+    (``model.zip``, a torch export, or a ``config.json`` naming a parametrised ``"policy"``),
+    in the test split of the setup its ``config.json`` names (``setup1`` without one).
+    Other sub-folders are not levels; a missing target is an error."""
     levels = []
-    for sub in sorted(p for p in folder.iterdir() if p.is_dir()):
+    for name in names:
+        sub = folder / name
         config = sub / "config.json"
         data = {}
         if config.is_file():
@@ -121,7 +127,8 @@ def learned_target_levels(folder: Path) -> list[Level]:
                 raise ConfigError(f"{config} is not valid JSON ({exc}); restore the shipped target") from None
         data = data if isinstance(data, dict) else {}
         if not ((sub / "model.zip").is_file() or (sub / TORCH_EXPORT_FILE).is_file() or "policy" in data):
-            continue
+            raise ConfigError(f"protocol {PROTOCOL_VERSION} plays the learned target {name!r}, and {sub} holds none "
+                              f"(no model.zip, policy.pt or parametrised policy); restore the shipped target")
         setup = data.get("setup", "setup1")
         if setup not in SETUPS:
             raise ConfigError(f"{config}: the target's setup {setup!r} is not one of {sorted(SETUPS)}")
@@ -137,11 +144,11 @@ def test_level(setup: str) -> str:
     return setup
 
 
-def protocol_levels(targets_dir: Path | None = None) -> list[Level]:
-    """The protocol's levels: the paper's setups, the ladder's test levels, the shipped
-    learned targets (of ``targets_dir``, default the home's)."""
+def protocol_levels(targets_dir: Path | None = None, names: tuple[str, ...] = LEARNED_TARGETS) -> list[Level]:
+    """The protocol's levels: the paper's setups, the ladder's test levels, the learned
+    targets ``names`` (folders of ``targets_dir``, default the home's)."""
     fixed = [Level(name, name) for name in (*PAPER_SETUPS, *LADDER)]
-    learned = learned_target_levels(targets_dir or home.targets_dir())
+    learned = learned_target_levels(targets_dir or home.targets_dir(), names)
     taken = {level.name for level in fixed}
     clash = [level.name for level in learned if level.name in taken]
     if clash:

@@ -38,3 +38,9 @@ done
   --minibatch-size 100 --num-epochs 1 --max-cycles 100 --checkpoint-every 1 --out "$WORK/run"
 "$PY" -m train.rllib --address "127.0.0.1:$PORT" --num-env-runners 1 --out "$WORK/run" --resume --iterations 3
 "$PY" "$ROOT/scripts/compat_rllib_export.py" "$WORK/run"
+# a tracker started from a trained one (at a learning rate that cannot move it), and a target
+# with the scan and the tracker's view of it
+"$PY" -m train.rllib --address "127.0.0.1:$PORT" --num-env-runners 1 --iterations 1 --train-batch-size 200 \
+  --minibatch-size 100 --num-epochs 1 --max-cycles 100 --init-tracker setup1_discrete_td --tracker-lr 1e-30 \
+  --scan-rays 4 --tracker-view --touch-penalty 1.0 --out "$WORK/init"
+"$PY" "$ROOT/scripts/compat_rllib_export.py" "$WORK/init" --init setup1_discrete_td

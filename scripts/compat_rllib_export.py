@@ -1,12 +1,14 @@
 """Check a ``python -m train.rllib`` run: its exports act exactly as RLlib's own modules.
 
-    .venv-compat/rllib/bin/python scripts/compat_rllib_export.py RUN_FOLDER
+    .venv-compat/rllib/bin/python scripts/compat_rllib_export.py RUN_FOLDER [--init TRACKER]
 
 For tracker and target: the module restored from ``RUN/checkpoint`` (``RLModule.from_checkpoint``,
 Ray) and the export loaded with torch alone (``pz_activetrack.policies.torch_policy``) get the same
 observations, from the env; their action-distribution inputs must agree, and the export's
 deterministic action must be RLlib's (the distribution's deterministic sample, unsquashed to
 the action space as RLlib's env runners do). Also: progress.csv has one row per iteration.
+With ``--init TRACKER`` (a run trained with ``--init-tracker TRACKER`` at a learning rate too
+small to move it): the exported tracker has TRACKER's weights, converted from SB3.
 """
 
 from __future__ import annotations
@@ -22,11 +24,12 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.spaces.space_utils import unsquash_action
 
 from pz_activetrack.envs import setups
-from pz_activetrack.policies.torch_policy import load_network, read_config
+from pz_activetrack.policies.torch_policy import load_network, network_from_sb3_model, read_config
 from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.tools import home
 
 
-def check(run: Path) -> None:
+def check(run: Path, init: str | None = None) -> None:
     rows = list(csv.DictReader((run / "progress.csv").open()))
     assert [int(r["iteration"]) for r in rows] == list(range(1, len(rows) + 1)), "progress.csv rows"
     for policy, agent in (("tracker", TRACKER), ("target", TARGET)):
@@ -35,7 +38,15 @@ def check(run: Path) -> None:
         module = RLModule.from_checkpoint(run / "checkpoint" / "learner_group" / "learner" / "rl_module" / policy)
         network = load_network(export)
         env = setups.make_parallel_env(config["setup"], **{k: config["env"][k] for k in (
-            "action_type", "reward", "image_dtype", "image_layout", "target_max_wheel_fraction", "max_cycles")})
+            "action_type", "reward", "image_dtype", "image_layout", "target_max_wheel_fraction", "max_cycles",
+            "target_observation")})
+        if policy == "target":
+            assert config["target_env"].get("target_observation") in (None, config["env"]["target_observation"])
+        if policy == "tracker" and init is not None:
+            start = network_from_sb3_model(home.resolve_tracker(init), network.spec)
+            for key, value in start.state_dict().items():
+                torch.testing.assert_close(network.state_dict()[key], value, rtol=0, atol=1e-6)
+            print(f"tracker: starts from {init}'s weights")
         observations = []
         obs, _ = env.reset(seed=3)
         for _ in range(8):
@@ -60,4 +71,5 @@ def check(run: Path) -> None:
 
 
 if __name__ == "__main__":
-    check(Path(sys.argv[1]))
+    args = sys.argv[1:]
+    check(Path(args[0]), args[args.index("--init") + 1] if "--init" in args else None)

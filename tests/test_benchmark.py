@@ -24,6 +24,7 @@ from eval.__main__ import benchmark_main, main
 from eval.benchmark import BenchmarkRunner, describe_tracker, run_benchmark
 from eval.protocol import (
     EPISODES,
+    LEARNED_TARGETS,
     QUICK_EPISODES,
     RESERVED_SEED_RANGES,
     SeedRange,
@@ -105,19 +106,29 @@ def test_protocol_seeds_are_disjoint_from_every_training_and_validation_seed():
 
 
 @pytest.mark.fast
-def test_protocol_levels_are_the_paper_setups_the_ladder_and_the_shipped_targets(tmp_path):
+def test_protocol_levels_are_the_paper_setups_the_ladder_and_the_named_targets(tmp_path):
     (tmp_path / "adversary" / "model.zip").parent.mkdir()
     (tmp_path / "adversary" / "model.zip").write_bytes(b"")
     (tmp_path / "adversary" / "config.json").write_text(json.dumps({"setup": "setup2"}))
     (tmp_path / "hider").mkdir()  # a parametrised policy, trained on a level's training split
     (tmp_path / "hider" / "config.json").write_text(json.dumps({"policy": "m:C", "setup": "crowd_train"}))
-    (tmp_path / "notes").mkdir()  # no model: no level
+    (tmp_path / "notes").mkdir()  # no model
     (tmp_path / "notes" / "config.json").write_text(json.dumps({"setup": "setup2"}))
-    levels = protocol_levels(tmp_path)
+    (tmp_path / "round_2").mkdir()  # a target the protocol does not name: no level
+    (tmp_path / "round_2" / "config.json").write_text(json.dumps({"policy": "m:C", "setup": "crowd_train"}))
+    levels = protocol_levels(tmp_path, names=("adversary", "hider"))
     assert [v.name for v in levels] == [*PAPER_SETUPS, *LADDER, "adversary", "hider"]
     assert (levels[-2].setup, levels[-2].target) == ("setup2", str(tmp_path / "adversary"))
     assert (levels[-1].setup, levels[-1].target) == ("crowd_test", str(tmp_path / "hider"))
-    assert "adversary_discrete_negative" in [v.name for v in protocol_levels(ROOT / "targets")]
+    for missing in ("notes", "gone"):
+        with pytest.raises(ConfigError, match=f"learned target '{missing}'.*restore the shipped target"):
+            protocol_levels(tmp_path, names=("adversary", missing))
+    # v1's own: the three shipped adversaries, whatever else targets/ holds (the arms race's rounds)
+    shipped = protocol_levels(ROOT / "targets")
+    assert [v.name for v in shipped][len(PAPER_SETUPS) + len(LADDER):] == list(LEARNED_TARGETS)
+    assert {v.name: v.setup for v in shipped if v.target} == {
+        "adversary_discrete_negative": "setup1", "crowd_adversary": "crowd_test", "obstacles_adversary": "obstacles"}
+    assert (ROOT / "targets" / "crowd_adversary_r2").is_dir()
 
 
 @pytest.mark.fast

@@ -4,6 +4,7 @@ eval loads without Ray, as trackers and as targets."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,10 +23,13 @@ from pz_activetrack.policies.torch_policy import (
     NetworkSpec,
     TorchPolicy,
     load_network,
+    network_from_sb3_model,
     read_config,
     save_export,
 )
 from pz_activetrack.tools.runs import model_path
+
+ROOT = Path(__file__).resolve().parents[1]
 
 IMAGE = spaces.Box(0.0, 1.0, (3, 64, 64), np.float32)
 TARGET_OBS = spaces.Box(-15.0, 15.0, (15,), np.float32)
@@ -125,3 +129,29 @@ def test_an_exported_pair_plays_an_evaluation(tmp_path):
     result = evaluate(str(tracker), "setup1", episodes=2, env_overrides={"max_cycles": 15}, target=str(target))
     assert result["target"] == "sp_target" and len(result["per_episode"]) == 2
     assert all(1 <= e["steps"] <= 15 for e in result["per_episode"])
+
+
+@pytest.mark.fast
+def test_a_discrete_sb3_tracker_converts_to_the_same_logits_and_values(tmp_path):
+    from stable_baselines3 import PPO  # the train extra
+
+    folder = ROOT / "trackers" / "crowd_discrete_td"
+    model = PPO.load(folder / "model.zip", device="cpu")
+    spec = NetworkSpec.for_spaces(IMAGE, spaces.Discrete(25), **CNN)
+    network = network_from_sb3_model(folder, spec)  # the run folder, or its model.zip
+    assert network_from_sb3_model(folder / "model.zip", spec).state_dict().keys() == network.state_dict().keys()
+    images = np.random.default_rng(0).integers(0, 256, (6, 3, 64, 64), dtype=np.uint8)
+    obs, _ = model.policy.obs_to_tensor(images)
+    with torch.no_grad():
+        logits = model.policy.get_distribution(obs).distribution.logits
+        values = model.policy.predict_values(obs).squeeze(-1)
+        ours = torch.as_tensor(images, dtype=torch.float32) / 255.0  # the env's float32 CHW image
+        assert torch.allclose(torch.log_softmax(network(ours), -1), logits, atol=1e-5)
+        assert torch.allclose(network.value(ours), values, atol=1e-5)
+    with pytest.raises(CheckpointError, match="only a discrete tracker"):
+        network_from_sb3_model(folder, NetworkSpec.for_spaces(IMAGE, spaces.Box(-1, 1, (2,), np.float32), **CNN))
+    with pytest.raises(CheckpointError, match="not the paper's network"):
+        network_from_sb3_model(folder, NetworkSpec.for_spaces(IMAGE, spaces.Discrete(9), **CNN))
+    (tmp_path / "model.zip").write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match="not a readable model.zip"):
+        network_from_sb3_model(tmp_path / "model.zip", spec)

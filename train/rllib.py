@@ -7,11 +7,25 @@ policy (Ray RLlib, multi-agent, new API stack), on any setup by name.
 
 Both agents act in ``pz_activetrack.envs.setups.make_parallel_env(setup)`` (the setup's world,
 no scripted target) with the rewards the env gives: the tracker's reward and the
-target's ``-1 x`` it (zero-sum). Policies, networks as the paper's (separate actor and
-critic, :mod:`pz_activetrack.policies.torch_policy`): ``tracker`` (the CNN, on the image as the
+target's ``-1 x`` it (zero-sum), plus the target-reward terms of ``target_reward``
+(:class:`pz_activetrack.config.TargetRewardConfig`: the rules of docs/adversarial.md).
+Policies, networks as the paper's (separate actor and critic,
+:mod:`pz_activetrack.policies.torch_policy`): ``tracker`` (the CNN, on the image as the
 env gives it with ``image_layout="chw"``, ``image_dtype="float32"``) and ``target`` (a
-64-64 tanh MLP on its 15 floats). RLlib's catalog cannot build them (its CNN has no
-pooling), hence :class:`PaperRLModule`.
+64-64 tanh MLP on its 15 floats, and the scan and tracker's view that
+``target_observation`` adds). RLlib's catalog cannot build them (its CNN has no
+pooling), hence :class:`PaperRLModule`. ``--init-tracker`` starts the tracker from a
+trained one (a discrete SB3 tracker is converted:
+:func:`pz_activetrack.policies.torch_policy.network_from_sb3_model`), so that this
+method and the alternating arms race (``experiments.arms_race``) start from the same
+weights. RLlib's advantage estimation takes one ``gamma`` for both policies.
+
+The simultaneous counterpart of the arms race on ``crowd_train`` (docs/hardening.md)::
+
+    python -m train.rllib --setup crowd_train --init-tracker crowd_discrete_td --tracker-lr 1e-4 \
+        --scan-rays 16 --tracker-view --zero-sum-with negative --tracked-step-penalty 0.5 --lost-bonus 1.0 \
+        --far-penalty-per-m 1.0 --near-distance-m 1.0 --region-penalty-per-m 1.0 --region-radius-m 1.5 \
+        --touch-penalty 1.0 --hidden-reward 0.3 --iterations 143 --num-env-runners 2 --out runs/rllib_crowd
 
 Written to ``--out``: ``config.json`` (this run's config), ``progress.csv`` and TensorBoard
 logs (``tb/``) per iteration, ``checkpoint/`` (RLlib's, every ``checkpoint_every``
@@ -54,10 +68,19 @@ from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 from ray.tune.registry import register_env
 from tensorboardX import SummaryWriter
 
+from pz_activetrack.config import TargetObservationConfig, TargetRewardConfig
 from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import ConfigError, RunNotFoundError
-from pz_activetrack.policies.torch_policy import ActorCritic, NetworkSpec, save_export
+from pz_activetrack.policies.export_files import is_torch_export
+from pz_activetrack.policies.torch_policy import (
+    ActorCritic,
+    NetworkSpec,
+    load_network,
+    network_from_sb3_model,
+    save_export,
+)
 from pz_activetrack.sim.scene import TARGET, TRACKER
+from pz_activetrack.tools import home
 from pz_activetrack.tools.cli import parse, run_main
 from pz_activetrack.tools.runs import git_commit, package_versions
 
@@ -120,6 +143,16 @@ class RLlibConfig:
     """seed of RLlib, torch and the envs"""
     checkpoint_every: int = 10
     """iterations between checkpoints (and exports)"""
+    init_tracker: str | None = None
+    """start the tracker from these weights: a shipped discrete tracker's name, the model.zip (or run folder) of a
+    discrete python -m train run, or a torch export of the same network; None: fresh weights. The target always
+    starts fresh"""
+    target_observation: TargetObservationConfig = field(default_factory=TargetObservationConfig)
+    """what the target observes beyond its 15 floats (pz_activetrack.config.TargetObservationConfig: a scan of
+    obstacles and robots, the tracker's view of it); default: nothing more"""
+    target_reward: TargetRewardConfig = field(default_factory=TargetRewardConfig)
+    """the target's reward beyond -1 x the tracker's (pz_activetrack.config.TargetRewardConfig: the rules and
+    shaping of docs/adversarial.md, e.g. a touch penalty for pushing the tracker); default: pure zero-sum"""
 
     def __post_init__(self) -> None:
         for name in ("iterations", "train_batch_size", "minibatch_size", "num_epochs", "num_envs_per_env_runner",
@@ -143,6 +176,10 @@ class RLlibConfig:
                    "target_max_wheel_fraction": self.target_max_wheel_fraction, **IMAGE_OPTIONS}
         if self.max_cycles is not None:
             options["max_cycles"] = self.max_cycles
+        if self.target_observation != TargetObservationConfig():
+            options["target_observation"] = dataclasses.asdict(self.target_observation)
+        if self.target_reward != TargetRewardConfig():
+            options["target_reward"] = dataclasses.asdict(self.target_reward)
         return options
 
     def to_dict(self) -> dict[str, Any]:
@@ -150,6 +187,10 @@ class RLlibConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RLlibConfig:
+        data = dict(data)
+        for name, kind in (("target_observation", TargetObservationConfig), ("target_reward", TargetRewardConfig)):
+            if isinstance(data.get(name), dict):
+                data[name] = kind(**data[name])
         return cls(**data)
 
 
@@ -195,13 +236,43 @@ class PaperRLModule(TorchRLModule, ValueFunctionAPI):
         # RLlib merges its default model config into ours: take only the network's fields
         ours = {k: self.model_config[k] for k in NETWORKS["tracker"]}
         spec = NetworkSpec.for_spaces(self.observation_space, self.action_space, **ours)
-        self.net = ActorCritic(spec)
+        init = self.model_config.get("init_weights")
+        self.net = initial_network(init, spec) if init else ActorCritic(spec)
 
     def _forward(self, batch: dict, **kwargs: Any) -> dict:
         return {Columns.ACTION_DIST_INPUTS: self.net(batch[Columns.OBS])}
 
     def compute_values(self, batch: dict, embeddings: Any = None) -> torch.Tensor:
         return self.net.value(batch[Columns.OBS])
+
+
+def initial_network(path: str, spec: NetworkSpec) -> ActorCritic:
+    """The network of ``spec`` with the weights of ``path``: a torch export of that very network,
+    or a discrete python -m train model (converted, the same logits)."""
+    if is_torch_export(path):
+        network = load_network(path).train()
+        if network.spec != spec:
+            raise ConfigError(f"--init-tracker {path} is a network for {network.spec.observation_shape} and "
+                              f"{network.spec.action_size} {network.spec.action} actions; this run's tracker needs "
+                              f"{spec.observation_shape} and {spec.action_size} {spec.action} actions")
+        return network
+    return network_from_sb3_model(path, spec)
+
+
+def resolve_init_tracker(config: RLlibConfig) -> RLlibConfig:
+    """``init_tracker`` as a path (a shipped name resolved), checked to load into this run's
+    tracker before Ray starts."""
+    if config.init_tracker is None:
+        return config
+    path = Path(home.resolve_tracker(config.init_tracker))
+    if not path.exists():
+        raise ConfigError(f"--init-tracker {config.init_tracker}: no such tracker (a shipped name, a model.zip, a run "
+                          f"folder or a torch export)")
+    env = setups.make_parallel_env(config.setup, **config.env_options())  # spaces only: no scene is built
+    spec = NetworkSpec.for_spaces(env.observation_space(TRACKER), env.action_space(TRACKER), **NETWORKS["tracker"])
+    env.close()
+    initial_network(str(path), spec)
+    return dataclasses.replace(config, init_tracker=str(path))
 
 
 class TrackingMetrics(RLlibCallback):
@@ -220,6 +291,12 @@ class TrackingMetrics(RLlibCallback):
         errors = episode.custom_data.get("distance_error")
         if errors:
             metrics_logger.log_value("distance_error_m", float(np.mean(errors)), reduce="mean", window=100)
+
+
+def model_config(config: RLlibConfig, policy: str) -> dict[str, Any]:
+    """The policy's network fields, and for the tracker the weights it starts from."""
+    extra = {"init_weights": config.init_tracker} if policy == "tracker" and config.init_tracker else {}
+    return {**NETWORKS[policy], **extra}
 
 
 def build_config(config: RLlibConfig, num_env_runners: int) -> PPOConfig:
@@ -242,7 +319,7 @@ def build_config(config: RLlibConfig, num_env_runners: int) -> PPOConfig:
             algorithm_config_overrides_per_module={p: PPOConfig.overrides(lr=lrs[p]) for p in POLICIES},
         )
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={
-            p: RLModuleSpec(module_class=PaperRLModule, model_config=dict(NETWORKS[p])) for p in POLICIES}))
+            p: RLModuleSpec(module_class=PaperRLModule, model_config=model_config(config, p)) for p in POLICIES}))
         .callbacks(TrackingMetrics)
         .debugging(seed=config.seed)
     )
@@ -330,6 +407,8 @@ def export_policies(algo, config: RLlibConfig, out: Path, iteration: int, env_st
         # what eval's target loader gives the env (pz_activetrack.policies.targets.target_env_kwargs)
         if policy == "target":
             extra["target_env"] = {"target_max_wheel_fraction": config.target_max_wheel_fraction}
+            if "target_observation" in config.env_options():
+                extra["target_env"]["target_observation"] = config.env_options()["target_observation"]
         folders[policy] = save_export(out / "export" / f"{out.name}_{policy}", network, {**common, **extra})
     env.close()
     return folders
@@ -421,6 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         if command.num_env_runners < 0:
             raise ConfigError(f"--num-env-runners must be >= 0, got {command.num_env_runners}")
         config, out = resolve(command, any(a.startswith("--iterations") for a in args))
+        config = resolve_init_tracker(config)
         exports = train(config, out, command.num_env_runners, command.address, command.resume, command.progress)
         for policy, folder in exports.items():
             print(f"{policy}: {folder}")

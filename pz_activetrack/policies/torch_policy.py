@@ -27,6 +27,10 @@ a ``Discrete(n)`` space; for a ``Box``, the mean and log-std of a diagonal Gauss
 concatenated, whose deterministic action is the mean, clipped to [-1, 1] and scaled to
 the box (RLlib's ``normalize_actions``: the network acts in [-1, 1]).
 
+A discrete tracker trained by ``python -m train`` (an SB3 ``model.zip`` of the same
+network) converts to an :class:`ActorCritic` without SB3 (:func:`network_from_sb3_model`),
+so that ``python -m train.rllib --init-tracker`` starts from its weights.
+
 This module imports torch at the top: it is an optional part of the package (torch is
 the ``train`` extra), imported by :mod:`pz_activetrack.policies.targets` only when a target spec
 names an export.
@@ -34,7 +38,9 @@ names an export.
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -183,6 +189,55 @@ def load_network(path: str | Path) -> ActorCritic:
     except (OSError, RuntimeError, EOFError, ValueError) as exc:
         raise CheckpointError(f"{folder / WEIGHTS} does not hold the weights its config describes ({exc})") from exc
     return network.eval()
+
+
+# The state-dict prefixes of an SB3 model of train.network.TrackerPolicy (its own PaperCNN and
+# 256-64 MLP for actor and critic) and the ActorCritic layers they are: the same layers in the
+# same order (_trunk: convs, fc, ReLU, fc, ReLU, output). SB3's shared features_extractor is
+# unused with separate extractors and has no counterpart.
+SB3_MODEL_WEIGHTS = "policy.pth"
+_SB3_PREFIXES = (
+    ("pi_features_extractor.convs.", "actor.0."),
+    ("mlp_extractor.policy_net.0.", "actor.1."),
+    ("mlp_extractor.policy_net.2.", "actor.3."),
+    ("action_net.", "actor.5."),
+    ("vf_features_extractor.convs.", "critic.0."),
+    ("mlp_extractor.value_net.0.", "critic.1."),
+    ("mlp_extractor.value_net.2.", "critic.3."),
+    ("value_net.", "critic.5."),
+)
+
+
+def network_from_sb3_model(path: str | Path, spec: NetworkSpec) -> ActorCritic:
+    """The :class:`ActorCritic` of ``spec`` with the weights of a discrete ``python -m train``
+    tracker (``model.zip``, or its run folder): the same logits and values, read without SB3.
+
+    Discrete only: a continuous SB3 tracker has a state-independent log-std and a tanh squash
+    that this network's diagonal Gaussian does not have."""
+    path = Path(path)
+    zip_path = path / "model.zip" if path.is_dir() else path
+    if spec.action != "discrete":
+        raise CheckpointError(f"only a discrete tracker converts from SB3, and this network's actions are a "
+                              f"{spec.action}; start from a discrete tracker")
+    try:
+        with zipfile.ZipFile(zip_path) as archive:
+            sb3_state = torch.load(io.BytesIO(archive.read(SB3_MODEL_WEIGHTS)), map_location="cpu",
+                                   weights_only=True)
+    except (OSError, KeyError, zipfile.BadZipFile, RuntimeError, EOFError) as exc:
+        raise CheckpointError(f"{zip_path} is not a readable model.zip of python -m train ({exc})") from None
+    state = {}
+    for key, value in sb3_state.items():
+        for sb3_prefix, ours in _SB3_PREFIXES:
+            if key.startswith(sb3_prefix):
+                state[ours + key.removeprefix(sb3_prefix)] = value.float()
+                break
+    network = ActorCritic(spec)
+    try:
+        network.load_state_dict(state)
+    except RuntimeError as exc:
+        raise CheckpointError(f"{zip_path} is not the paper's network for {spec.observation_shape} images and "
+                              f"{spec.action_size} actions ({exc})") from None
+    return network
 
 
 class TorchPolicy:
