@@ -30,6 +30,7 @@ nav:
   - Datasets: datasets.md
   - Imitation: imitation.md
   - Results: results.md
+  - "Results: adversaries": results-adversaries.md
   - Learned and adversarial targets: adversarial.md
   - Hardening and the arms race: hardening.md
   - MARL libraries: marl.md
