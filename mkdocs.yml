@@ -34,6 +34,7 @@ nav:
   - Learned and adversarial targets: adversarial.md
   - Hardening and the arms race: hardening.md
   - MARL libraries: marl.md
+  - "Both agents at once (RLlib)": selfplay.md
   - Performance: performance.md
   - API reference: api.md
   - Changelog: changelog.md

@@ -10,7 +10,7 @@ The env hands the tracker's image over as a torch CNN takes it (``image_layout="
 ``image_dtype="float32"``), so RLlib's own PettingZoo wrapper takes the env as it is. RLlib's
 model catalog has no pooling layers, so the paper's network (conv + 2x2 average pooling,
 separate actor and critic) is a small custom RLModule around ``pz_activetrack.policies.torch_policy``.
-For longer runs, checkpoints, resuming and exports: ``python -m train.rllib`` (docs/marl.md).
+For longer runs, checkpoints, resuming and exports: ``python -m train.rllib`` (docs/selfplay.md).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # python -m train.rllib on a local Ray cluster with 2 env runners, the way a multi-node run joins
-# one (docs/marl.md, "A Ray cluster"), then scripts/compat_rllib_export.py on what it wrote.
+# one (docs/selfplay.md, "A Ray cluster"), then scripts/compat_rllib_export.py on what it wrote.
 #   scripts/compat_ray_cluster.sh VENV WORKDIR        (called by scripts/compat.sh rllib)
 # The cluster is private: its own temp dir and ports (so `ray.init()` elsewhere on this machine never
 # joins it), started in its own process group and stopped by killing that group: `ray stop` would
