@@ -278,6 +278,10 @@ class LeaderboardCommand(OutputOptions):
     """score-card folders or scorecard.json files"""
     out: Path = Path("docs/leaderboard.md")
     """the Markdown file; the plots go beside it (<stem>_aggregates.png, <stem>_profile.png)"""
+    expected: tuple[str, ...] = ()
+    """names of the trackers the board is meant to have: those without a card are listed as not scored yet"""
+    command: str | None = None
+    """the command that made the page, shown on it"""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -391,7 +395,7 @@ def _compare(c: Compare) -> int:
 def _leaderboard(c: LeaderboardCommand) -> int:
     cards = [load_card(path) for path in c.cards]
     check_writable_file(c.out)
-    leaderboard(cards, c.out)
+    leaderboard(cards, c.out, c.expected, c.command)
     info(f"written: {c.out} and its plots")
     return 0
 

@@ -303,9 +303,12 @@ def write_card(card: dict, out: Path) -> None:
     write_text_atomic(out / "scorecard.md", to_markdown(card))
 
 
-def leaderboard(cards: list[tuple[str, dict]], out: Path) -> str:
+def leaderboard(cards: list[tuple[str, dict]], out: Path, expected: tuple[str, ...] = (),
+                command: str | None = None) -> str:
     """Markdown table of comparable score cards, best IQM first, with the aggregate and
-    profile plots beside ``out`` (``<stem>_aggregates.png``, ``<stem>_profile.png``); written to ``out``."""
+    profile plots beside ``out`` (``<stem>_aggregates.png``, ``<stem>_profile.png``); written to ``out``.
+    ``expected``: the trackers the board is meant to have, those without a card listed as not
+    scored yet; ``command``: what made the page, shown on it."""
     if not cards:
         raise ConfigError("a leaderboard needs at least one score card")
     check_comparable(cards)
@@ -317,6 +320,7 @@ def leaderboard(cards: list[tuple[str, dict]], out: Path) -> str:
              f"Protocol {PROTOCOL_VERSION}: {first['levels'][0]['metrics']['episodes']} episodes per level, seeds "
              f"{_seeds(first)}. Score: the tracking rate (docs/benchmark.md); IQM and mean over every episode of "
              "every level with stratified-bootstrap 95 % CIs; one column per level: its mean tracking rate.", "",
+             *([f"Made by `{command}`.", ""] if command else []),
              "| rank | tracker | digest | IQM | mean | success rate | " + " | ".join(levels) + " |",
              "|---|---|---|---|---|---|" + "---|" * len(levels)]
     for rank, (_, card) in enumerate(ranked, 1):
@@ -324,6 +328,9 @@ def leaderboard(cards: list[tuple[str, dict]], out: Path) -> str:
         cells = [f"{level['metrics'][SCORE]:.2f}" for level in card["levels"]]
         lines.append(f"| {rank} | {t['name']} | `{t['digest'][:19]}` | {_rate(agg, 'iqm')} | {_rate(agg, 'mean')} | "
                      f"{agg['success_rate_mean']:.2f} | " + " | ".join(cells) + " |")
+    missing = [name for name in expected if name not in {card["tracker"]["name"] for _, card in cards}]
+    if missing:
+        lines += ["", f"Not scored yet at the full protocol: {', '.join(f'`{name}`' for name in missing)}."]
     lines += ["", f"![aggregates]({aggregates_png.name})", "", f"![performance profiles]({profile_png.name})", ""]
     text = "\n".join(lines)
     plot_aggregates([c for _, c in ranked], aggregates_png)
