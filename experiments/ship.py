@@ -7,7 +7,8 @@ model there on ``--episodes`` fixed-seed episodes of its training setup
 (:func:`eval.runner.evaluate_run`) into ``trackers/NAME/eval.json``, and rewrites the
 table ``trackers/README.md`` from every shipped tracker's ``eval.json``. A shipping that
 fails (an unreadable model, no Vulkan device for the evaluation) leaves no
-``trackers/NAME``.
+``trackers/NAME``. A torch export (``python -m train.rllib``'s ``export/RUN_tracker``)
+ships as its ``policy.pt`` and ``config.json``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import tyro
 
 from eval.runner import evaluate_run
 from pz_activetrack.exceptions import ConfigError
+from pz_activetrack.policies.export_files import TORCH_EXPORT_FILE, is_torch_export
+from pz_activetrack.policies.torch_policy import load_network
 from pz_activetrack.tools import home
 from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
 from pz_activetrack.tools.cli import OutputOptions, check_writable, info, parse, removed_if_unused, run_main
@@ -54,7 +57,7 @@ def table(trackers: Path | None = None) -> str:
         t = c["train"]
         rows.append(
             f"| {folder.parent.name} | {t['action_type']} | {t['reward']} | {t['gamma']} | "
-            f"{c.get('result', {}).get('timesteps', '?')} | {e['steps_per_episode']:.0f} ± "
+            f"{c.get('result', {}).get('timesteps', c.get('env_steps', '?'))} | {e['steps_per_episode']:.0f} ± "
             f"{e['steps_per_episode_ci95']:.0f} | {e['distance_error_m']:.3f} ± {e['distance_error_m_ci95']:.3f} | "
             f"{e['lost_rate']:.2f} |")
     return "\n".join(rows) + "\n"
@@ -78,13 +81,28 @@ def copy_run(run: Path, dst: Path, model: TrackerPPO | None = None) -> None:
             shutil.copyfile(run / filename, dst / filename)
 
 
+def copy_export(export: Path, dst: Path) -> None:
+    """Store a torch export (``python -m train.rllib``'s ``export/RUN_tracker``) in ``dst``."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for filename in (TORCH_EXPORT_FILE, "config.json"):
+        shutil.copyfile(export / filename, dst / filename)
+
+
 def ship_run(run: Path, name: str, episodes: int = 100, trackers: Path | None = None) -> Path:
-    """Copy ``run`` to ``trackers/NAME``, evaluate it there, rewrite the table; returns the folder."""
+    """Copy ``run`` (a python -m train run, or a torch export) to ``trackers/NAME``, evaluate it
+    there, rewrite the table; returns the folder."""
     trackers = trackers or home.writable_home() / "trackers"
-    model = load_model(TrackerPPO, model_path(run), device="cpu")  # an unreadable run fails before any copy
+    export = is_torch_export(run)
+    # an unreadable run fails before any copy
+    model = None if export else load_model(TrackerPPO, model_path(run), device="cpu")
+    if export:
+        load_network(run)
     dst = trackers / name
     with removed_if_unused(dst):
-        copy_run(run, dst, model)
+        if export:
+            copy_export(Path(run), dst)
+        else:
+            copy_run(run, dst, model)
         write_json_atomic(dst / "eval.json", evaluate_run(dst, episodes))
     write_table(trackers)
     return dst
@@ -95,7 +113,7 @@ class ShipCommand(OutputOptions):
     """Promote a training run to a shipped tracker (copy, evaluate, rewrite trackers/README.md)."""
 
     run: tyro.conf.Positional[Path | None] = None
-    """run folder written by python -m train"""
+    """run folder written by python -m train, or a torch export (python -m train.rllib's export/RUN_tracker)"""
     name: tyro.conf.Positional[str | None] = None
     """name under trackers/"""
     episodes: int = 100

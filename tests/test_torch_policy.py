@@ -12,6 +12,7 @@ import torch
 from gymnasium import spaces
 
 from eval.runner import evaluate, make_tracker, tracker_env_kwargs, training_setup
+from experiments.ship import ship_run
 from pz_activetrack.config import EnvConfig
 from pz_activetrack.envs import setups
 from pz_activetrack.exceptions import CheckpointError
@@ -27,6 +28,7 @@ from pz_activetrack.policies.torch_policy import (
     read_config,
     save_export,
 )
+from pz_activetrack.tools import home
 from pz_activetrack.tools.runs import model_path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -155,3 +157,25 @@ def test_a_discrete_sb3_tracker_converts_to_the_same_logits_and_values(tmp_path)
     (tmp_path / "model.zip").write_bytes(b"not a zip")
     with pytest.raises(CheckpointError, match="not a readable model.zip"):
         network_from_sb3_model(tmp_path / "model.zip", spec)
+
+
+def test_an_export_ships_as_a_tracker_and_is_listed(tmp_path):
+    torch.manual_seed(0)
+    network = ActorCritic(NetworkSpec.for_spaces(IMAGE, spaces.Discrete(25), **CNN))
+    config = {"role": "tracker", "setup": "setup1", "env": EnvConfig.from_kwargs(**ENV).to_dict(), "env_steps": 4000,
+              "train": {"setup": "setup1", "frame_stack": 1, "action_type": "discrete", "reward": "td", "gamma": 0.95}}
+    run = save_export(tmp_path / "run" / "export" / "run_tracker", network, config)
+    trackers = tmp_path / "trackers"
+    shipped = ship_run(run, "mine", episodes=2, trackers=trackers)
+    assert sorted(p.name for p in shipped.iterdir()) == ["config.json", "eval.json", "policy.pt"]
+    assert home.shipped(trackers) == ["mine"]
+    for key, value in network.state_dict().items():
+        assert torch.equal(load_network(shipped).state_dict()[key], value)
+    assert json.loads((shipped / "eval.json").read_text())["episodes"] == 2
+    assert "| mine | discrete | td | 0.95 | 4000 |" in (trackers / "README.md").read_text()
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "policy.pt").write_bytes(b"no")
+    (tmp_path / "broken" / "config.json").write_text("{}")
+    with pytest.raises(CheckpointError):
+        ship_run(tmp_path / "broken", "broken", episodes=1, trackers=trackers)
+    assert home.shipped(trackers) == ["mine"]

@@ -23,6 +23,7 @@ import os
 from pathlib import Path
 
 from ..exceptions import ConfigError, RunNotFoundError
+from ..policies.export_files import TORCH_EXPORT_FILE
 
 HOME_ENV = "PZ_ACTIVETRACK_HOME"
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # pz_activetrack/ (this module is in pz_activetrack/tools/)
@@ -71,8 +72,12 @@ def writable_home() -> Path:
 
 
 def shipped(folder: Path) -> list[str]:
-    """Names of the shipped models in ``folder`` (sub-folders with a ``model.zip``)."""
-    return sorted(p.parent.name for p in folder.glob("*/model.zip")) if folder.is_dir() else []
+    """Names of the shipped models in ``folder`` (sub-folders with an SB3 ``model.zip`` or a
+    torch export's ``policy.pt``)."""
+    if not folder.is_dir():
+        return []
+    models = [p for pattern in ("*/model.zip", f"*/{TORCH_EXPORT_FILE}") for p in folder.glob(pattern)]
+    return sorted({p.parent.name for p in models})
 
 
 def _resolve(spec: str, folder: Path) -> str:
