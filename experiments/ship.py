@@ -55,9 +55,10 @@ def table(trackers: Path | None = None) -> str:
         e = json.loads(folder.read_text())
         c = json.loads((folder.parent / "config.json").read_text())
         t = c["train"]
+        steps = c.get("result", {}).get("timesteps", c.get("env_steps", "?"))  # an export: the trainer's count
         rows.append(
             f"| {folder.parent.name} | {t['action_type']} | {t['reward']} | {t['gamma']} | "
-            f"{c.get('result', {}).get('timesteps', c.get('env_steps', '?'))} | {e['steps_per_episode']:.0f} ± "
+            f"{int(steps) if isinstance(steps, float) else steps} | {e['steps_per_episode']:.0f} ± "
             f"{e['steps_per_episode_ci95']:.0f} | {e['distance_error_m']:.3f} ± {e['distance_error_m_ci95']:.3f} | "
             f"{e['lost_rate']:.2f} |")
     return "\n".join(rows) + "\n"
