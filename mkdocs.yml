@@ -27,6 +27,7 @@ nav:
   - Training: training.md
   - Evaluation: evaluation.md
   - Benchmark: benchmark.md
+  - Leaderboard: leaderboard.md
   - Datasets: datasets.md
   - Imitation: imitation.md
   - Results: results.md

@@ -328,7 +328,11 @@ def leaderboard(cards: list[tuple[str, dict]], out: Path, expected: tuple[str, .
         cells = [f"{level['metrics'][SCORE]:.2f}" for level in card["levels"]]
         lines.append(f"| {rank} | {t['name']} | `{t['digest'][:19]}` | {_rate(agg, 'iqm')} | {_rate(agg, 'mean')} | "
                      f"{agg['success_rate_mean']:.2f} | " + " | ".join(cells) + " |")
-    missing = [name for name in expected if name not in {card["tracker"]["name"] for _, card in cards}]
+    # a card is known by its name, its spec or the spec's folder name (a baseline's name carries its
+    # action type, "privileged (continuous)"; a shipped tracker's spec is its folder)
+    scored = {key for _, card in cards for key in (card["tracker"]["name"], card["tracker"]["spec"],
+                                                    Path(card["tracker"]["spec"]).name)}
+    missing = [name for name in expected if name not in scored]
     if missing:
         lines += ["", f"Not scored yet at the full protocol: {', '.join(f'`{name}`' for name in missing)}."]
     lines += ["", f"![aggregates]({aggregates_png.name})", "", f"![performance profiles]({profile_png.name})", ""]

@@ -231,10 +231,12 @@ def test_cards_of_another_protocol_other_seeds_or_quick_are_not_compared(tmp_pat
 @pytest.mark.fast
 def test_leaderboard_ranks_comparable_cards_and_refuses_a_quick_one(tmp_path, few_bootstrap_reps):
     cards = [("bad.json", _card("bad", [0.1, 0.3, 0.2])), ("good.json", _card("good", [0.9, 1.0, 0.95]))]
+    cards[1][1]["tracker"]["name"] = "good (continuous)"  # as a baseline's card names it
+    cards[0][1]["tracker"]["spec"] = "/home/me/trackers/bad"  # as a shipped tracker's card gives its folder
     out = tmp_path / "docs" / "leaderboard.md"
     text = leaderboard(cards, out, expected=("good", "kcf", "bad", "csrt"), command="scripts/leaderboard.sh")
     rows = [line for line in text.splitlines() if line.startswith("| 1 ") or line.startswith("| 2 ")]
-    assert rows[0].startswith("| 1 | good |") and rows[1].startswith("| 2 | bad |")
+    assert rows[0].startswith("| 1 | good (continuous) |") and rows[1].startswith("| 2 | bad |")
     assert "Not scored yet at the full protocol: `kcf`, `csrt`." in text and "Made by `scripts/leaderboard.sh`" in text
     assert out.read_text() == text
     for png in ("leaderboard_aggregates.png", "leaderboard_profile.png"):
