@@ -101,8 +101,9 @@ def _interval(values, low: float = 0.0, high: float | None = None) -> tuple[floa
     return mean, [max(low, mean - half), upper]
 
 
-def level_metrics(episodes: list[dict]) -> dict:
-    """Rates with Wilson intervals and means with t intervals over a level's episodes."""
+def level_metrics(episodes: list[dict], max_cycles: int | None = None) -> dict:
+    """Rates with Wilson intervals and means with t intervals over a level's episodes (the
+    tracking rate's clipped to [0, 1], the steps' to ``max_cycles``)."""
     n = len(episodes)
     if n == 0:
         raise ValueError("a level needs at least one episode")
@@ -111,7 +112,7 @@ def level_metrics(episodes: list[dict]) -> dict:
         k = sum(bool(e[key]) for e in episodes)
         out[name], out[name + "_ci95"] = k / n, list(wilson_ci95(k, n))
     for key, name, high in ((SCORE, SCORE, 1.0), ("distance_error_m", "distance_error_m", None),
-                            ("angle_error_rad", "angle_error_rad", None), ("steps", "steps_per_episode", None)):
+                            ("angle_error_rad", "angle_error_rad", None), ("steps", "steps_per_episode", max_cycles)):
         out[name], out[name + "_ci95"] = _interval([float(e[key]) for e in episodes], high=high)
     return out
 
@@ -155,7 +156,8 @@ def build_card(tracker: dict, protocol: dict, levels: list[dict], quick: bool, d
     card = {"protocol": PROTOCOL_VERSION, "quick": bool(quick), "deviations": list(deviations),
             "tracker": tracker, "seeds": {k: protocol["seeds"][k] for k in ("start", "stop")},
             "definition": protocol, "environment": environment,
-            "levels": [{**level, "metrics": level_metrics(level["per_episode"])} for level in levels]}
+            "levels": [{**level, "metrics": level_metrics(level["per_episode"], level.get("max_cycles"))}
+                       for level in levels]}
     card["aggregates"] = aggregates(card)
     return card
 

@@ -170,6 +170,9 @@ def test_rates_of_0_and_1_get_intervals_inside_0_1():
         assert m["success_rate_ci95"][1] - m["success_rate_ci95"][0] > 0.4  # 5 episodes say little
     m = level_metrics([_episode(EVAL_SEED_START + i, r) for i, r in enumerate((0.9, 1.0, 1.0))])
     assert m["tracking_rate_ci95"][1] == 1.0 and m["tracking_rate_ci95"][0] < 0.97  # the t interval, clipped
+    lost_one = [_episode(EVAL_SEED_START + i, 1.0, success=i > 0) for i in range(4)]  # 400, 1000, 1000, 1000 steps
+    assert level_metrics(lost_one, max_cycles=1000)["steps_per_episode_ci95"][1] == 1000.0
+    assert level_metrics(lost_one)["steps_per_episode_ci95"][1] > 1000.0  # unclipped without the episode length
 
 
 @pytest.fixture
