@@ -23,7 +23,8 @@ PERFORMANCE_LIMIT_BYTES = 15_000  # 15 KB: the current table, how to rerun it, w
 # a-f. Words are runs of letters, digits and underscores, so seeds in file names
 # (``seed1000001``) and numbers (``1000000``) are not hashes; a word after ``#`` is a
 # colour code (``#ff0000``), not a hash.
-HASH = re.compile(r"(?<![#\w])(?=[0-9a-f]*[0-9])(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}(?!\w)")
+# a content digest ("sha256:" and its hex, as score cards name a model) is not a commit
+HASH = re.compile(r"(?<![#\w])(?<!sha256:)(?=[0-9a-f]*[0-9])(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}(?!\w)")
 # a snippet line: --8<-- "path" or --8<-- "path:start:end"; a bare --8<-- opens or closes a block
 SNIPPET = re.compile(r'^\s*--8<--\s*(?:"([^"]*)"|\'([^\']*)\')?\s*$')
 BENCH_TABLE = re.compile(r"<!-- bench-table(?::\s*(\S+))?\s*-->")
@@ -77,6 +78,7 @@ def test_the_hash_pattern_finds_hashes_and_nothing_else():
         (1, "5b9ba21"), (1, "d9b19d33a40ebea282411c1f245d63f917e91e73")]
     assert hashes("seed 1000001, seed1000001.mp4, 2000000 ns, #ff0000, facade, deadbeef, 1e-8, 0x80") == []
     assert hashes("(`a11c016`, a worktree)") == [(1, "a11c016")]
+    assert hashes("model `sha256:ebeac3874f59`, commit ebeac3874f59") == [(1, "ebeac3874f59")]
 
 
 @pytest.mark.fast
