@@ -263,15 +263,20 @@ def run_benchmark(tracker: str, out: Path, episodes: int | None = None, quick: b
     with removed_if_unused(out, used=lambda: (out / "levels").is_dir()):
         for level in progress_bar(levels, desc="benchmark", unit="level", enabled=progress):
             results.append(_level(info, level, seeds, processes, env_overrides, out, progress))
-    # optional dependency: the train extra (torch), as for the rest of a score card (rliable)
-    from pz_activetrack.policies.portable_inference import inference_environment
-
-    environment = {"git_commit": git_commit(), "versions": {**package_versions(), "rliable": version("rliable")},
-                   "inference": inference_environment(), "processes": processes}
-    card = build_card(asdict(info), protocol, results, quick, deviations, environment)
+    environment = {**_where(processes), "versions": {**package_versions(), "rliable": version("rliable")}}
+    tracker_record = {**asdict(info), "spec": home.portable(info.spec)}
+    card = build_card(tracker_record, protocol, results, quick, deviations, environment)
     card["wall_s"] = round(sum(level["wall_s"] for level in results), 1)
     write_card(card, out)
     return card
+
+
+def _where(processes: int) -> dict:
+    """The code, CPU and inference settings that play (or assemble) a card now."""
+    # optional dependency: the train extra (torch), as for the rest of a score card (rliable)
+    from pz_activetrack.policies.portable_inference import inference_environment
+
+    return {"git_commit": git_commit(), "inference": inference_environment(), "processes": processes}
 
 
 def _level(info: TrackerInfo, level: Level, seeds: list[int], processes: int, env_overrides: dict | None,
@@ -292,6 +297,6 @@ def _level(info: TrackerInfo, level: Level, seeds: list[int], processes: int, en
     wall = time.perf_counter() - start
     entry = {**level.as_dict(), "target_label": target_label(level.target), "target_digest": key["target_digest"],
              **facts, "wall_s": round(wall, 1), "seconds_per_episode": round(wall / len(seeds), 2),
-             "per_episode": per_episode}
+             "played": _where(processes), "per_episode": per_episode}
     write_json_atomic(path, {"key": key, "level": entry})
     return entry

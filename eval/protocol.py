@@ -107,7 +107,8 @@ class Level:
     target: str | None = None  # a target spec (a shipped target's folder); None: the setup's scripted one
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        """The level as results record it: a shipped target by its path in the home."""
+        return {**asdict(self), "target": home.portable(self.target)}
 
 
 def learned_target_levels(folder: Path, names: tuple[str, ...] = LEARNED_TARGETS) -> list[Level]:

@@ -129,6 +129,9 @@ def test_protocol_levels_are_the_paper_setups_the_ladder_and_the_named_targets(t
     assert {v.name: v.setup for v in shipped if v.target} == {
         "adversary_discrete_negative": "setup1", "crowd_adversary": "crowd_test", "obstacles_adversary": "obstacles"}
     assert (ROOT / "targets" / "crowd_adversary_r2").is_dir()
+    # results name a shipped target by its path in the home, the same in every checkout
+    assert {v.as_dict()["target"] for v in shipped if v.target} == {f"targets/{n}" for n in LEARNED_TARGETS}
+    assert levels[-1].as_dict()["target"] == str(tmp_path / "hider")  # outside the home: as given
 
 
 @pytest.mark.fast
@@ -269,6 +272,20 @@ def test_a_module_class_tracker_gets_a_score_card(tmp_path, monkeypatch):
     again = run_benchmark(EXAMPLE, out, quick=True, progress=False, only_levels=["setup1"],
                           env_overrides={"max_cycles": 40})  # the level is kept, not played again
     assert again["levels"][0]["per_episode"] == level["per_episode"]
+
+
+
+def test_a_card_names_shipped_trackers_and_targets_by_their_path_in_the_home(tmp_path):
+    out = tmp_path / "card"
+    card = run_benchmark("setup1_discrete_td", out, quick=True, progress=False, only_levels=["crowd_adversary"],
+                         env_overrides={"max_cycles": 20})
+    assert card["tracker"]["spec"] == "trackers/setup1_discrete_td" and card["tracker"]["kind"] == "learned"
+    assert card["levels"][0]["target"] == "targets/crowd_adversary"
+    kept = json.loads((out / "levels" / "crowd_adversary.json").read_text())
+    assert kept["key"]["level"]["target"] == "targets/crowd_adversary"
+    played = card["levels"][0]["played"]  # where the level was played, whoever assembles the card later
+    assert played["processes"] == 1 and played["inference"]["actor_dtype"] == "float64"
+    assert str(ROOT) not in (out / "scorecard.json").read_text() + (out / "scorecard.md").read_text()
 
 
 class _Rammer:

@@ -102,6 +102,18 @@ def resolve_target(spec: str | None) -> str | None:
     return _resolve(spec, targets_dir())
 
 
+def portable(path: str | None) -> str | None:
+    """An absolute ``path`` inside the home as a path relative to it (``trackers/NAME``), anything
+    else unchanged: what results record of a shipped tracker or target, so that they read, and
+    resume, the same in every checkout."""
+    if path is None or not Path(path).is_absolute():
+        return path
+    try:
+        return Path(path).resolve().relative_to(home().resolve()).as_posix()
+    except ValueError:
+        return path
+
+
 def require_shipped(folder: Path, names: list[str]) -> None:
     """Raise :class:`RunNotFoundError` unless every name has a ``model.zip`` in ``folder``."""
     missing = [n for n in dict.fromkeys(names) if not (folder / n / "model.zip").is_file()]
