@@ -27,6 +27,7 @@ from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
 from pz_activetrack.tools.cli import progress_bar
 from pz_activetrack.tools.runs import git_commit
 
+from .metrics import wilson_ci95
 from .runner import BASELINES, EVAL_SEED_START, evaluate, learned_tracker_model, tracker_env_kwargs
 
 COLUMNS = ["tracker", "action_type", "target", "setup", "episodes", "steps_per_episode", "steps_per_episode_ci95",
@@ -131,7 +132,8 @@ def to_markdown(cells: list[dict], episodes: int, layout: tuple[list, list] | No
     names.update({c["column"]: (c["column"] if c["column"] in SETUPS else f"{c['target']} (in {c['setup']})")
                   for c in cells})
     out = [f"Steps per episode (max 1000) / mean distance error (m) / lost rate; {episodes} fixed-seed episodes "
-           "per cell, mean ± 95 % CI (normal approximation).", "",
+           "per cell; steps and distance: mean ± 95 % CI (normal approximation), lost rate: [95 % Wilson "
+           "interval].", "",
            "| tracker | " + " | ".join(names[c] for c in columns) + " |",
            "|---|" + "---|" * len(columns)]
     for tracker, action_type in rows:
@@ -143,10 +145,20 @@ def to_markdown(cells: list[dict], episodes: int, layout: tuple[list, list] | No
                 line.append("-")
                 continue
             text = " / ".join((_with_ci(cell, "steps_per_episode", 0), _with_ci(cell, "distance_error_m", 3),
-                               _with_ci(cell, "lost_rate", 2)))
+                               _lost_rate(cell)))
             line.append(text if int(cell["episodes"]) == episodes else f"{text} ({cell['episodes']} episodes)")
         out.append("| " + " | ".join(line) + " |")
     return "\n".join(out) + "\n"
+
+
+def _lost_rate(cell: dict) -> str:
+    """The lost rate with its 95 % Wilson interval, which stays inside [0, 1] at rates of 0 and 1."""
+    episodes = int(cell["episodes"])
+    lost = round(cell["lost_rate"] * episodes)
+    if abs(lost - cell["lost_rate"] * episodes) > 1e-6:  # not a share of whole episodes (a mean over a team)
+        return _with_ci(cell, "lost_rate", 2)
+    low, high = wilson_ci95(lost, episodes)
+    return f"{cell['lost_rate']:.2f} [{low:.2f}, {high:.2f}]"
 
 
 def _with_ci(cell: dict, name: str, digits: int) -> str:

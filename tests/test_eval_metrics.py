@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from eval.matrix import to_markdown
 from eval.metrics import EpisodeRecorder, aggregate, episode_metrics, mean_ci95
 from eval.paper import PAPER_TABLES, paper_row
 
@@ -65,3 +66,18 @@ def test_paper_figures_match_the_shared_tables():
             assert tables[table_id]["rows"][reward] == [distance, steps]
     assert paper_row("setup1", "discrete", "td") == (0.009, 969)
     assert paper_row("obstacles", "discrete", "td") is None  # the paper has no such table
+
+
+@pytest.mark.fast
+def test_matrix_lost_rates_get_wilson_intervals_inside_0_1():
+    def cell(column: str, lost_rate: float, lost_ci: float) -> dict:
+        return {"tracker": "t", "action_type": "discrete", "column": column, "target": "setup", "setup": column,
+                "episodes": 100, "steps_per_episode": 900.0, "steps_per_episode_ci95": 20.0,
+                "distance_error_m": 0.05, "distance_error_m_ci95": 0.01, "lost_rate": lost_rate,
+                "lost_rate_ci95": lost_ci}
+
+    text = to_markdown([cell("setup1", 0.0, 0.0), cell("setup2", 1.0, 0.0), cell("obstacles", 0.02, 0.027)], 100)
+    row = next(line for line in text.splitlines() if line.startswith("| t |"))
+    assert row == ("| t | 900 ± 20 / 0.050 ± 0.010 / 0.00 [0.00, 0.04] | 900 ± 20 / 0.050 ± 0.010 / 1.00 [0.96, 1.00] "
+                   "| 900 ± 20 / 0.050 ± 0.010 / 0.02 [0.01, 0.07] |")
+    assert "Wilson" in text.splitlines()[0]
