@@ -365,3 +365,30 @@ def test_the_command_line_reports_a_corrupt_tracker_in_one_line(tmp_path):
     assert done.returncode == 2 and len(lines) == 1, done.stderr
     assert lines[0].startswith("python -m eval: error: ") and "corrupt/model.zip is not a readable" in lines[0]
     assert not (tmp_path / "res").exists()
+
+
+@pytest.mark.fast
+def test_committed_cards_agree_with_the_committed_matrix_cells_they_share():
+    """The benchmark plays the evaluation's episodes: where a committed matrix cell measured the
+    same tracker (by digest), setup, target, seeds and episodes as a committed card's level,
+    their steps, lost rate and distance error are the same numbers."""
+    cells = []
+    for path in sorted((ROOT / "results").rglob("matrix.json")):
+        data = json.loads(path.read_text())
+        if (data["episodes"], data["seed_start"]) == (EPISODES, EVAL_SEED_START):
+            cells += [cell for cell in data["cells"] if int(cell["episodes"]) == EPISODES]
+    pairs = 0
+    for path in sorted((ROOT / "results" / "benchmark").glob("*/scorecard.json")):
+        card = json.loads(path.read_text())
+        digest = card["tracker"]["digest"]
+        tracker = (digest[len("sha256:"):][:16] if digest.startswith("sha256:") else digest,
+                   card["tracker"]["action_type"])
+        for level in card["levels"]:
+            for cell in cells:
+                if ((cell.get("model_digest") or cell["tracker"], cell["action_type"]) != tracker
+                        or (cell["setup"], cell["target"]) != (level["setup"], level["target_label"])):
+                    continue
+                pairs += 1
+                for name in ("steps_per_episode", "lost_rate", "distance_error_m"):
+                    assert level["metrics"][name] == pytest.approx(cell[name], abs=1e-9), (path, level["name"], name)
+    assert pairs >= 28  # the cards of privileged, passive, crowd_discrete_td and crowd_hardened share 28
