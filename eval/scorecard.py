@@ -307,14 +307,16 @@ def write_card(card: dict, out: Path) -> None:
 
 def leaderboard(cards: list[tuple[str, dict]], out: Path, expected: tuple[str, ...] = (),
                 command: str | None = None) -> str:
-    """Markdown table of comparable score cards, best IQM first, with the aggregate and
+    """Markdown table of comparable score cards, best IQM first (ties: best mean), with the aggregate and
     profile plots beside ``out`` (``<stem>_aggregates.png``, ``<stem>_profile.png``); written to ``out``.
     ``expected``: the trackers the board is meant to have, those without a card listed as not
     scored yet; ``command``: what made the page, shown on it."""
     if not cards:
         raise ConfigError("a leaderboard needs at least one score card")
     check_comparable(cards)
-    ranked = sorted(cards, key=lambda c: -c[1]["aggregates"]["iqm"])
+    # IQM first (rliable's headline); it reaches 1 for every tracker that keeps the target in
+    # most episodes, so the mean breaks its ties
+    ranked = sorted(cards, key=lambda c: (-c[1]["aggregates"]["iqm"], -c[1]["aggregates"]["mean"]))
     aggregates_png, profile_png = out.with_name(f"{out.stem}_aggregates.png"), out.with_name(f"{out.stem}_profile.png")
     first = ranked[0][1]
     levels = [level["name"] for level in first["levels"]]

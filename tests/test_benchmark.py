@@ -247,6 +247,11 @@ def test_leaderboard_ranks_comparable_cards_and_refuses_a_quick_one(tmp_path, fe
     assert out.read_text() == text
     for png in ("leaderboard_aggregates.png", "leaderboard_profile.png"):
         assert (out.parent / png).read_bytes()[:4] == b"\x89PNG" and f"]({png})" in text
+    # equal IQMs (the middle half of both is all 1.0): the better mean ranks first
+    tied = [("low.json", _card("low", [1.0, 1.0, 1.0, 0.0])), ("high.json", _card("high", [1.0, 1.0, 1.0, 0.6]))]
+    assert [c["aggregates"]["iqm"] for _, c in tied] == [1.0, 1.0]
+    tied_rows = [line for line in leaderboard(tied, tmp_path / "tied.md").splitlines() if line.startswith("| 1 ")]
+    assert tied_rows[0].startswith("| 1 | high |")
     with pytest.raises(ConfigError, match="--quick"):
         leaderboard([*cards, ("q.json", _card("q", [0.5], quick=True))], tmp_path / "other.md")
     assert not (tmp_path / "other.md").exists()
