@@ -240,12 +240,14 @@ def plot_profiles(cards: list[dict], path: Path) -> None:
         name = card["tracker"]["name"]
         points, cis = _bootstrap(score_matrix(card), lambda x: rly.score_distributions(x, taus))
         profiles[name], bands[name] = points, cis
-    fig = Figure(figsize=(7, 4), dpi=100)
+    fig = Figure(figsize=(9.5, max(4.0, 0.2 * len(cards))), dpi=100)
     ax = fig.add_subplot(111)
+    # the colour-blind palette has 10 colours: past ten trackers they repeat, so the line style changes
+    styles = {name: ("solid", "dashed", "dotted")[i // 10 % 3] for i, name in enumerate(profiles)}
     plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=bands, ax=ax,
-                                         xlabel=r"tracking rate $\tau$",
+                                         xlabel=r"tracking rate $\tau$", linestyles=styles,
                                          ylabel=r"episodes with tracking rate $> \tau$")
-    ax.legend(loc="lower left", fontsize=8)
+    ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize=8, frameon=False)
     _savefig(fig, path)
 
 
