@@ -279,7 +279,6 @@ def test_a_module_class_tracker_gets_a_score_card(tmp_path, monkeypatch):
     assert again["levels"][0]["per_episode"] == level["per_episode"]
 
 
-
 def test_a_card_names_shipped_trackers_and_targets_by_their_path_in_the_home(tmp_path):
     out = tmp_path / "card"
     card = run_benchmark("setup1_discrete_td", out, quick=True, progress=False, only_levels=["crowd_adversary"],
