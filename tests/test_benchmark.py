@@ -400,4 +400,4 @@ def test_committed_cards_agree_with_the_committed_matrix_cells_they_share():
                 pairs += 1
                 for name in ("steps_per_episode", "lost_rate", "distance_error_m"):
                     assert level["metrics"][name] == pytest.approx(cell[name], abs=1e-9), (path, level["name"], name)
-    assert pairs >= 28  # the cards of privileged, passive, crowd_discrete_td and crowd_hardened share 28
+    assert pairs >= 50  # the committed cards share 50 (2026-12-24)
