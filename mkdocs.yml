@@ -32,6 +32,7 @@ nav:
   - Imitation: imitation.md
   - Results: results.md
   - "Results: adversaries": results-adversaries.md
+  - "Results: the benchmark": results-benchmark.md
   - Learned and adversarial targets: adversarial.md
   - Hardening and the arms race: hardening.md
   - MARL libraries: marl.md
