@@ -144,8 +144,8 @@ def to_markdown(cells: list[dict], episodes: int, layout: tuple[list, list] | No
             if cell is None:
                 line.append("-")
                 continue
-            text = " / ".join((_with_ci(cell, "steps_per_episode", 0), _with_ci(cell, "distance_error_m", 3),
-                               _lost_rate(cell)))
+            text = " / ".join((mean_with_ci95(cell, "steps_per_episode", 0),
+                               mean_with_ci95(cell, "distance_error_m", 3), _lost_rate(cell)))
             line.append(text if int(cell["episodes"]) == episodes else f"{text} ({cell['episodes']} episodes)")
         out.append("| " + " | ".join(line) + " |")
     return "\n".join(out) + "\n"
@@ -156,12 +156,13 @@ def _lost_rate(cell: dict) -> str:
     episodes = int(cell["episodes"])
     lost = round(cell["lost_rate"] * episodes)
     if abs(lost - cell["lost_rate"] * episodes) > 1e-6:  # not a share of whole episodes (a mean over a team)
-        return _with_ci(cell, "lost_rate", 2)
+        return mean_with_ci95(cell, "lost_rate", 2)
     low, high = wilson_ci95(lost, episodes)
     return f"{cell['lost_rate']:.2f} [{low:.2f}, {high:.2f}]"
 
 
-def _with_ci(cell: dict, name: str, digits: int) -> str:
+def mean_with_ci95(cell: dict, name: str, digits: int) -> str:
+    """``cell[name]`` to ``digits`` decimals, with `` ± cell[name_ci95]`` where the cell has one."""
     ci = cell.get(f"{name}_ci95")
     return f"{cell[name]:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
 

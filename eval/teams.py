@@ -23,7 +23,7 @@ from pz_activetrack.tools.atomic import write_json_atomic, write_text_atomic
 from pz_activetrack.tools.cli import progress_bar
 from pz_activetrack.tools.runs import git_commit
 
-from .matrix import model_digest
+from .matrix import mean_with_ci95, model_digest
 from .metrics import EpisodeRecorder, aggregate
 from .runner import BASELINES, EVAL_SEED_START, make_tracker, tracker_env_kwargs
 
@@ -101,7 +101,8 @@ def to_markdown(cells: list[dict], episodes: int) -> str:
         for column in columns:
             cell = next((c for c in cells if (c["tracker"], c["setup"]) == (row, column)), None)
             line.append("-" if cell is None else " / ".join(
-                _ci(cell, k, d) for k, d in (("steps_per_episode", 0), ("distance_error_m", 3), ("lost_rate", 2))))
+                mean_with_ci95(cell, name, digits)
+                for name, digits in (("steps_per_episode", 0), ("distance_error_m", 3), ("lost_rate", 2))))
         lines.append("| " + " | ".join(line) + " |")
     return "\n".join(lines) + "\n"
 
@@ -109,11 +110,6 @@ def to_markdown(cells: list[dict], episodes: int) -> str:
 def _size(setup: str) -> str:
     n, m, assignment = setups.TEAMS[setup]
     return f"{n}v{m}, {assignment}"
-
-
-def _ci(cell: dict, name: str, digits: int) -> str:
-    ci = cell.get(f"{name}_ci95")
-    return f"{cell[name]:.{digits}f}" + (f" ± {ci:.{digits}f}" if ci is not None else "")
 
 
 def write_team_table(cells: list[dict], out: Path, episodes: int) -> None:
