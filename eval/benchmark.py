@@ -260,9 +260,12 @@ def run_benchmark(tracker: str, out: Path, episodes: int | None = None, quick: b
     check_writable(out)
     seeds = list(range(protocol["seeds"]["start"], protocol["seeds"]["stop"]))
     results = []
+    # Fixed when the run starts: a commit made while a long card plays (of its finished levels,
+    # say) moves HEAD, not the code that plays the levels still to come.
+    played = _where(processes)
     with removed_if_unused(out, used=lambda: (out / "levels").is_dir()):
         for level in progress_bar(levels, desc="benchmark", unit="level", enabled=progress):
-            results.append(_level(info, level, seeds, processes, env_overrides, out, progress))
+            results.append(_level(info, level, seeds, processes, env_overrides, out, progress, played))
     environment = {**_where(processes), "versions": {**package_versions(), "rliable": version("rliable")}}
     tracker_record = {**asdict(info), "spec": home.portable(info.spec)}
     card = build_card(tracker_record, protocol, results, quick, deviations, environment)
@@ -280,8 +283,9 @@ def _where(processes: int) -> dict:
 
 
 def _level(info: TrackerInfo, level: Level, seeds: list[int], processes: int, env_overrides: dict | None,
-           out: Path, progress: bool) -> dict:
-    """One level's entry of the card: kept from ``OUT/levels`` when measured for the same things."""
+           out: Path, progress: bool, played: dict) -> dict:
+    """One level's entry of the card: kept from ``OUT/levels`` when measured for the same things;
+    a level played now records ``played``, where the run started (``_where``)."""
     key = {"tracker_digest": info.digest, "action_type": info.action_type, "level": level.as_dict(),
            "target_digest": _target_digest(level), "seeds": [seeds[0], seeds[-1] + 1], "env_overrides": env_overrides}
     path = out / "levels" / f"{level.name}.json"
@@ -297,6 +301,6 @@ def _level(info: TrackerInfo, level: Level, seeds: list[int], processes: int, en
     wall = time.perf_counter() - start
     entry = {**level.as_dict(), "target_label": target_label(level.target), "target_digest": key["target_digest"],
              **facts, "wall_s": round(wall, 1), "seconds_per_episode": round(wall / len(seeds), 2),
-             "played": _where(processes), "per_episode": per_episode}
+             "played": played, "per_episode": per_episode}
     write_json_atomic(path, {"key": key, "level": entry})
     return entry

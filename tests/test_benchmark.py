@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import eval.benchmark as benchmark_module
 from eval.__main__ import benchmark_main, main
 from eval.benchmark import BenchmarkRunner, describe_tracker, run_benchmark
 from eval.protocol import (
@@ -279,15 +280,19 @@ def test_a_module_class_tracker_gets_a_score_card(tmp_path, monkeypatch):
     assert again["levels"][0]["per_episode"] == level["per_episode"]
 
 
-def test_a_card_names_shipped_trackers_and_targets_by_their_path_in_the_home(tmp_path):
+def test_a_card_names_shipped_trackers_and_targets_by_their_path_in_the_home(tmp_path, monkeypatch):
+    commits = iter(f"commit{i}" for i in range(10))  # HEAD moves on each call, as with commits during a run
+    monkeypatch.setattr(benchmark_module, "git_commit", lambda: next(commits))
     out = tmp_path / "card"
-    card = run_benchmark("setup1_discrete_td", out, quick=True, progress=False, only_levels=["crowd_adversary"],
-                         env_overrides={"max_cycles": 20})
+    card = run_benchmark("setup1_discrete_td", out, quick=True, progress=False,
+                         only_levels=["setup1", "crowd_adversary"], env_overrides={"max_cycles": 20})
+    assert [level["played"]["git_commit"] for level in card["levels"]] == ["commit0", "commit0"]
+    assert card["environment"]["git_commit"] == "commit1"  # where the card was assembled
     assert card["tracker"]["spec"] == "trackers/setup1_discrete_td" and card["tracker"]["kind"] == "learned"
-    assert card["levels"][0]["target"] == "targets/crowd_adversary"
+    assert card["levels"][1]["target"] == "targets/crowd_adversary"
     kept = json.loads((out / "levels" / "crowd_adversary.json").read_text())
     assert kept["key"]["level"]["target"] == "targets/crowd_adversary"
-    played = card["levels"][0]["played"]  # where the level was played, whoever assembles the card later
+    played = card["levels"][1]["played"]  # where the level was played, whoever assembles the card later
     assert played["processes"] == 1 and played["inference"]["actor_dtype"] == "float64"
     assert str(ROOT) not in (out / "scorecard.json").read_text() + (out / "scorecard.md").read_text()
 
