@@ -6,8 +6,8 @@
 #
 # Resumable: each card's finished levels are kept in results/benchmark/NAME/levels/, so a run
 # stopped anywhere goes on where it stopped. The cheap baselines come first, the OpenCV ones
-# last: CSRT costs about 20 ms a step, and its card about 1.6 hours of two cores. After each card the page is rebuilt from the complete
-# cards, and lists the trackers still without one.
+# last: CSRT costs about 20 ms a step, and its card about 1.6 hours of two cores. After each
+# card the page is rebuilt from the complete cards, and lists the trackers still without one.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$ROOT"

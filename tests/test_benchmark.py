@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import eval.benchmark as benchmark_module
 from eval.__main__ import benchmark_main, main
 from eval.benchmark import BenchmarkRunner, describe_tracker, run_benchmark
 from eval.protocol import (
@@ -282,7 +281,7 @@ def test_a_module_class_tracker_gets_a_score_card(tmp_path, monkeypatch):
 
 def test_a_card_names_shipped_trackers_and_targets_by_their_path_in_the_home(tmp_path, monkeypatch):
     commits = iter(f"commit{i}" for i in range(10))  # HEAD moves on each call, as with commits during a run
-    monkeypatch.setattr(benchmark_module, "git_commit", lambda: next(commits))
+    monkeypatch.setattr("eval.benchmark.git_commit", lambda: next(commits))
     out = tmp_path / "card"
     card = run_benchmark("setup1_discrete_td", out, quick=True, progress=False,
                          only_levels=["setup1", "crowd_adversary"], env_overrides={"max_cycles": 20})
